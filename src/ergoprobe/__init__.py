@@ -1,0 +1,45 @@
+"""ergoprobe: active tactile shape estimation with ergodic control and binary contact.
+
+Implements Abraham et al., "Ergodic Exploration using Binary Sensing for Non-Parametric
+Shape Estimation", RA-L 2017: the binary contact model, the Fourier ergodic metric, eSAC on
+control-affine dynamics, and the SVM + Platt shape estimate whose posterior is the target.
+"""
+
+__version__ = "0.1.0"
+
+from ergoprobe.basis import FourierBasis
+from ergoprobe.config import EstimatorConfig, RunConfig, load_config
+from ergoprobe.control import ESAC, ESACConfig, Observation
+from ergoprobe.dynamics import DoubleIntegrator, SingleIntegrator
+from ergoprobe.ergodic import ErgodicMemory, ergodic_metric
+from ergoprobe.errors import ConfigError
+from ergoprobe.estimate import FastSVM, PaperSVM
+from ergoprobe.grid import Grid
+from ergoprobe.record import RunResult
+from ergoprobe.sim import build, simulate
+from ergoprobe.world import BUILTIN_SCENES, Scene, load_scene
+
+__all__ = [
+    "BUILTIN_SCENES",
+    "ESAC",
+    "ConfigError",
+    "DoubleIntegrator",
+    "ESACConfig",
+    "ErgodicMemory",
+    "EstimatorConfig",
+    "FastSVM",
+    "FourierBasis",
+    "Grid",
+    "Observation",
+    "PaperSVM",
+    "RunConfig",
+    "RunResult",
+    "Scene",
+    "SingleIntegrator",
+    "__version__",
+    "build",
+    "ergodic_metric",
+    "load_config",
+    "load_scene",
+    "simulate",
+]

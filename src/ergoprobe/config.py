@@ -1,0 +1,201 @@
+"""Run configuration: frozen dataclasses, validated at construction, loadable from
+TOML/YAML/JSON with unknown keys rejected by name.
+
+Depends on :mod:`ergoprobe.control.esac` for the controller parameters.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ergoprobe.control.esac import ESACConfig
+from ergoprobe.errors import ConfigError
+
+CONTROLLERS = ("esac",)
+ESTIMATORS = ("svm", "svm-paper")
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Shape-estimator parameters.
+
+    Attributes
+    ----------
+    sigma
+        RBF kernel width of eq. 11 in workspace units.
+    C
+        SVM box constraint.
+    cell
+        Deduplication cell side for the fast estimator.
+    """
+
+    sigma: float = 0.07
+    C: float = 10.0
+    cell: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("sigma", "C", "cell"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
+                raise ConfigError(f"must be a positive number, got {v!r}", key=f"estimator.{name}")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything that defines one closed-loop run (with the scene and the seed).
+
+    Attributes
+    ----------
+    duration
+        Simulated seconds.
+    dt
+        Control and sensor period (100 Hz by default).
+    estimator_rate
+        Estimator updates per second (10 Hz by default); rounded to a whole number of
+        control periods.
+    K
+        Fourier coefficients per axis.
+    target_cells
+        Cells per axis of the target-density grid (2D; 3D uses ``target_cells_3d``).
+    eval_cells
+        Cells per axis of the evaluation grid (2D; 3D uses ``eval_cells_3d``).
+    noise
+        Symmetric sensor flip probability (false positives and false negatives).
+    p_drop
+        Probability that a sensor sample is lost.
+    position_noise
+        Standard deviation of the probe position that the estimator and controller see
+        (odometry error), workspace units.
+    walls
+        Clamp the probe to the workspace box.
+    snapshot_every
+        Seconds between saved estimate snapshots.
+    controller, estimator
+        Names (see ``CONTROLLERS``, ``ESTIMATORS``).
+    """
+
+    duration: float = 30.0
+    dt: float = 0.01
+    estimator_rate: float = 10.0
+    K: int = 10
+    K_3d: int = 8
+    target_cells: int = 100
+    target_cells_3d: int = 32
+    eval_cells: int = 200
+    eval_cells_3d: int = 64
+    noise: float = 0.0
+    p_drop: float = 0.0
+    position_noise: float = 0.0
+    walls: bool = True
+    snapshot_every: float = 0.5
+    controller: str = "esac"
+    estimator: str = "svm"
+    esac: ESACConfig = field(default_factory=ESACConfig)
+    svm: EstimatorConfig = field(default_factory=EstimatorConfig)
+
+    def __post_init__(self) -> None:
+        def positive(name: str) -> None:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v <= 0:
+                raise ConfigError(f"must be a positive number, got {v!r}", key=name)
+
+        for name in ("duration", "dt", "estimator_rate", "snapshot_every"):
+            positive(name)
+        for name in ("K", "K_3d", "target_cells", "target_cells_3d", "eval_cells", "eval_cells_3d"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 2:
+                raise ConfigError(f"must be an integer >= 2, got {v!r}", key=name)
+        if not 0.0 <= self.noise < 0.5:
+            raise ConfigError(f"must be in [0, 0.5), got {self.noise}", key="noise")
+        if not 0.0 <= self.p_drop < 1.0:
+            raise ConfigError(f"must be in [0, 1), got {self.p_drop}", key="p_drop")
+        if not self.position_noise >= 0.0:
+            raise ConfigError(f"must be >= 0, got {self.position_noise}", key="position_noise")
+        if self.controller not in CONTROLLERS:
+            raise ConfigError(f"unknown controller {self.controller!r}; allowed: {', '.join(CONTROLLERS)}", key="controller")
+        if self.estimator not in ESTIMATORS:
+            raise ConfigError(f"unknown estimator {self.estimator!r}; allowed: {', '.join(ESTIMATORS)}", key="estimator")
+        if abs(self.esac.dt - self.dt) > 1e-12:
+            object.__setattr__(self, "esac", dataclasses.replace(self.esac, dt=self.dt))
+
+    @property
+    def steps(self) -> int:
+        """Number of control periods."""
+        return int(round(self.duration / self.dt))
+
+    @property
+    def estimator_every(self) -> int:
+        """Control periods between estimator updates."""
+        return max(1, int(round(1.0 / (self.estimator_rate * self.dt))))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain mapping (JSON-ready)."""
+        return dataclasses.asdict(self)
+
+    def replace(self, **changes: Any) -> RunConfig:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+def _build(cls: type, data: Mapping[str, Any], source: str, prefix: str = "") -> Any:
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"must be a mapping, got {data!r}", source=source, key=prefix.rstrip(".") or None)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for key, val in data.items():
+        if key not in fields:
+            raise ConfigError(f"unknown key; allowed: {', '.join(fields)}", source=source, key=prefix + str(key))
+        sub = {"esac": ESACConfig, "svm": EstimatorConfig}.get(key) if cls is RunConfig else None
+        if sub is not None:
+            kwargs[key] = _build(sub, val, source, prefix + key + ".")
+        else:
+            kwargs[key] = tuple(val) if isinstance(val, list) else val
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        key = exc.key if exc.key is None or exc.key.startswith(prefix) or not prefix else prefix + exc.key.split(".")[-1]
+        raise ConfigError(exc.message, source=source, key=key) from None
+    except TypeError as exc:
+        raise ConfigError(str(exc), source=source) from None
+
+
+def config_from_dict(data: Mapping[str, Any], source: str = "config") -> RunConfig:
+    """A :class:`RunConfig` from a mapping; unknown keys are an error naming the key."""
+    return _build(RunConfig, data, source)
+
+
+def load_config(path: str | Path) -> RunConfig:
+    """Read a run configuration from a ``.toml``, ``.yaml``/``.yml`` or ``.json`` file."""
+    p = Path(path)
+    src = str(p)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ConfigError(f"cannot read the file ({exc.strerror})", source=src) from None
+    suffix = p.suffix.lower()
+    try:
+        if suffix == ".toml":
+            data = tomllib.loads(text)
+        elif suffix == ".json":
+            data = json.loads(text)
+        elif suffix in (".yaml", ".yml"):
+            import yaml
+
+            data = yaml.safe_load(text) or {}
+        else:
+            raise ConfigError("config files must end in .toml, .yaml, .yml or .json", source=src)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        raise ConfigError(f"does not parse: {exc}", source=src) from None
+    except Exception as exc:  # yaml.YAMLError without importing yaml at module level
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"does not parse: {exc}", source=src) from None
+    return config_from_dict(data, source=src)

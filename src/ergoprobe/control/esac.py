@@ -1,0 +1,325 @@
+"""Ergodic Sequential Action Control, eSAC (paper section III-C, Algorithm 1).
+
+At each sampling instant: predict the state on ``[t_i, t_i + T]`` under the default control
+``u_0``; integrate the adjoint ``rho`` backwards; take the closed-form action ``u*`` of
+eq. 12 and saturate it to the actuator limits. ``mode="sac"`` adds the full SAC search over
+the application time ``tau`` and a backtracking search over the duration (Ansari & Murphey
+2016).
+
+Discretisation (exact for the linear models): horizon states ``x_1..x_N`` with
+``x_{j+1} = A_d x_j + B_d u_0`` and ``N dt = T``; the time average is
+``c_k = (S_k + dt sum_j F_k(x_j)) / (t_past + T)``. The discrete adjoint
+``lambda_N = dt l_x(x_N)``, ``lambda_j = dt l_x(x_j) + A_d^T lambda_{j+1}`` is the exact gradient
+of the discrete cost, and ``rho(t_j) = A_d^T lambda_{j+1}``; then the mode-insertion gradient
+``dJ/dlambda = rho^T (f(x, u) - f(x, u_0))`` (eq. 11) is exact. The paper writes the adjoint
+with the opposite sign and ``2q/T`` for ``2q/(t_past + T)``.
+
+Depends on :mod:`ergoprobe.basis`, :mod:`ergoprobe.dynamics`, :mod:`ergoprobe.ergodic`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ergoprobe._types import Array, Coeffs, Points, Vector
+from ergoprobe.basis import FourierBasis
+from ergoprobe.control.base import Observation
+from ergoprobe.dynamics import ControlAffine, LinearDynamics
+from ergoprobe.ergodic import ErgodicMemory, ergodic_metric
+from ergoprobe.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class ESACConfig:
+    """eSAC parameters (paper defaults: ``q=30, R=diag(0.01), T=0.8, alpha_d=-555``).
+
+    Attributes
+    ----------
+    q
+        Weight of the ergodic metric (eq. 6).
+    R
+        Control weight: a scalar ``r`` for ``r I`` or a list, the diagonal.
+    T
+        Prediction horizon in seconds.
+    dt
+        Prediction step and sampling period ``t_s``; ``round(T/dt)`` points.
+    alpha_d
+        Desired sensitivity of the cost to the action (negative).
+    u_max
+        Actuator limit, ``|u_i| <= u_max``.
+    barrier_weight, barrier_margin
+        Workspace barrier ``w sum_i relu(l_i + m - p_i)^2 + relu(p_i - u_i + m)^2``: the cosine
+        basis mirrors at the walls, so without it nothing keeps the probe inside.
+    mode
+        ``"paper"``: apply ``u*(t_i)`` now (Algorithm 1). ``"sac"``: choose the application
+        time and duration (full SAC).
+    beta
+        SAC's time penalty exponent in ``J_tau = |u*(tau)| + dJ/dlambda(tau) + (tau - t_i)^beta``.
+    fast
+        Use the vectorised closed-form path for linear dynamics (same numbers as the
+        reference loop to 1e-9); set False to force the reference path.
+    """
+
+    q: float = 30.0
+    R: float | tuple[float, ...] = 0.01
+    T: float = 0.8
+    dt: float = 0.01
+    alpha_d: float = -555.0
+    u_max: float = 4.0
+    barrier_weight: float = 2.0e4
+    barrier_margin: float = 0.03
+    mode: str = "paper"
+    beta: float = 1.6
+    fast: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.T > 0:
+            raise ConfigError(f"must be positive, got {self.T}", key="esac.T")
+        if not self.dt > 0 or self.dt > self.T:
+            raise ConfigError(f"must be in (0, T], got {self.dt}", key="esac.dt")
+        if not self.alpha_d < 0:
+            raise ConfigError(f"must be negative, got {self.alpha_d}", key="esac.alpha_d")
+        if not self.u_max > 0:
+            raise ConfigError(f"must be positive, got {self.u_max}", key="esac.u_max")
+        if not self.q > 0:
+            raise ConfigError(f"must be positive, got {self.q}", key="esac.q")
+        if self.mode not in ("paper", "sac"):
+            raise ConfigError(f"unknown mode {self.mode!r}; allowed: paper, sac", key="esac.mode")
+        if np.any(np.asarray(self.R, dtype=float) <= 0):
+            raise ConfigError(f"must be positive, got {self.R}", key="esac.R")
+
+    @property
+    def N(self) -> int:
+        """Number of horizon points."""
+        return max(1, int(round(self.T / self.dt)))
+
+
+@dataclass
+class Plan:
+    """One eSAC solve, kept for inspection and tests.
+
+    Attributes
+    ----------
+    xs : numpy.ndarray
+        ``(N + 1, n_x)`` predicted states ``x_0..x_N`` under ``u_0``.
+    lam : numpy.ndarray
+        ``(N + 1, n_x)`` discrete adjoint ``lambda_j`` (row 0 holds ``rho(t_0)``).
+    rho0 : numpy.ndarray
+        ``(n_x,)`` ``rho(t_0)``.
+    u_star : numpy.ndarray
+        ``(n_u,)`` saturated action.
+    c_k : numpy.ndarray
+        ``(K_1, ..., K_n)`` predicted time average over history and horizon.
+    """
+
+    xs: Array
+    lam: Array
+    rho0: Vector
+    u_star: Vector
+    c_k: Coeffs
+    tau_index: int = 0
+    duration: float = 0.0
+    extras: dict = field(default_factory=dict)
+
+
+class ESAC:
+    """The eSAC feedback law.
+
+    Parameters
+    ----------
+    dynamics
+        Control-affine model of the probe.
+    basis
+        Fourier basis of the ergodic metric over the workspace.
+    config
+        Parameters; defaults are the paper's.
+    """
+
+    def __init__(self, dynamics: ControlAffine, basis: FourierBasis, config: ESACConfig | None = None):
+        self.dynamics = dynamics
+        self.basis = basis
+        self.config = config or ESACConfig()
+        c = self.config
+        m = dynamics.n_u
+        R = np.asarray(c.R, dtype=float)
+        self.R = np.diag(np.broadcast_to(R, (m,)).astype(float)) if R.ndim <= 1 else R
+        self.u0 = np.zeros(m)
+        self._lin = isinstance(dynamics, LinearDynamics)
+        self._schedule: tuple[float, float, Vector] | None = None
+        if self._lin:
+            Ad, Bd = dynamics.discretize(c.dt)  # type: ignore[union-attr]
+            N = c.N
+            P = np.empty((N + 1, dynamics.n_x, dynamics.n_x))
+            P[0] = np.eye(dynamics.n_x)
+            for j in range(1, N + 1):
+                P[j] = Ad @ P[j - 1]
+            # Q_j = sum_{i<j} A_d^i B_d, so that x_j = P_j x_0 + Q_j u_0
+            Q = np.zeros((N + 1, dynamics.n_x, m))
+            for j in range(1, N + 1):
+                Q[j] = Q[j - 1] + P[j - 1] @ Bd
+            self._Ad, self._Bd, self._P, self._Q = Ad, Bd, P, Q
+            # (N, n_pos, n_x): rows of A_d^j that see the position part of l_x
+            self._P_pos = np.ascontiguousarray(P[1:, : dynamics.n_pos, :])
+
+    # -- the pieces of Algorithm 1 ----------------------------------------------------------
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """Forget a scheduled SAC action."""
+        self._schedule = None
+
+    def _step_jacobian(self, x: Vector, u: Vector) -> Array:
+        if self._lin:
+            return self._Ad
+        # finite-difference Jacobian of the one-step map for nonlinear models
+        dt, n = self.config.dt, x.shape[0]
+        J = np.empty((n, n))
+        for i in range(n):
+            e = np.zeros(n)
+            e[i] = 1e-6
+            J[:, i] = (self.dynamics.step(x + e, u, dt) - self.dynamics.step(x - e, u, dt)) / 2e-6
+        return J
+
+    def barrier(self, p: Points) -> tuple[Array, Points]:
+        """Workspace barrier value ``(N,)`` and gradient ``(N, n)`` at positions ``p``."""
+        c = self.config
+        lo = self.basis.bounds[:, 0] + c.barrier_margin
+        hi = self.basis.bounds[:, 1] - c.barrier_margin
+        below = np.minimum(p - lo, 0.0)
+        above = np.maximum(p - hi, 0.0)
+        val = c.barrier_weight * np.sum(below**2 + above**2, axis=1)
+        grad = 2.0 * c.barrier_weight * (below + above)
+        return val, grad
+
+    def predict(self, x0: Vector, u: Array | None = None) -> Array:
+        """Predicted states ``(N + 1, n_x)`` from ``x0`` under ``u`` ((N, n_u) schedule) or ``u_0``."""
+        c = self.config
+        if u is None and self._lin and c.fast:
+            # closed form x_j = A_d^j x_0 + Q_j u_0
+            return self._P @ x0 + self._Q @ self.u0
+        xs = np.empty((c.N + 1, self.dynamics.n_x))
+        xs[0] = x0
+        for j in range(c.N):
+            uj = self.u0 if u is None else u[j]
+            xs[j + 1] = self.dynamics.step(xs[j], uj, c.dt)
+        return xs
+
+    def cost(self, xs: Array, memory: ErgodicMemory, phi_k: Coeffs) -> float:
+        """Discrete trajectory cost ``q E(c_k) + sum_j dt b(x_j)`` over ``x_1..x_N`` (eq. 6
+        without the control term, which the action search treats separately)."""
+        c = self.config
+        pos = xs[1:, : self.dynamics.n_pos]
+        t_tot = memory.t + c.N * c.dt
+        c_k = (memory.S + c.dt * self.basis.sum_F(pos)) / t_tot
+        bval, _ = self.barrier(pos)
+        return c.q * ergodic_metric(c_k, phi_k, self.basis.Lambda_k) + c.dt * float(bval.sum())
+
+    def _l_x(self, pos: Points, memory: ErgodicMemory, phi_k: Coeffs) -> tuple[Points, Coeffs]:
+        """Running-cost gradient in position ``(N, n_pos)`` and the predicted ``c_k``."""
+        c = self.config
+        t_tot = memory.t + c.N * c.dt
+        if c.fast:
+            c_k = (memory.S + c.dt * self.basis.sum_F(pos)) / t_tot
+            W = self.basis.Lambda_k * (c_k - phi_k)
+            g = (2.0 * c.q / t_tot) * self.basis.grad_dot(pos, W)
+        else:
+            # reference: form F_k and grad F_k per point
+            F = self.basis.F(pos)
+            c_k = (memory.S + c.dt * F.sum(axis=0)) / t_tot
+            W = self.basis.Lambda_k * (c_k - phi_k)
+            gF = self.basis.grad_F(pos)
+            axes = tuple(range(1, 1 + self.basis.n))
+            # dl/dx = (2q/(t_past+T)) sum_k Lambda_k (c_k - phi_k) grad F_k(x)
+            g = (2.0 * c.q / t_tot) * np.sum(W[None, ..., None] * gF, axis=axes)
+        _, bgrad = self.barrier(pos)
+        return g + bgrad, c_k
+
+    def adjoint(self, xs: Array, memory: ErgodicMemory, phi_k: Coeffs) -> tuple[Array, Coeffs]:
+        """Discrete adjoint ``lambda`` ``(N + 1, n_x)``; row 0 is ``rho(t_0) = A_d^T lambda_1``."""
+        c = self.config
+        npos = self.dynamics.n_pos
+        lx, c_k = self._l_x(xs[1:, :npos], memory, phi_k)
+        N, nx = c.N, self.dynamics.n_x
+        lam = np.zeros((N + 1, nx))
+        # lambda_N = dt l_x(x_N);  lambda_j = dt l_x(x_j) + A_d^T lambda_{j+1}
+        lam[N, :npos] = c.dt * lx[N - 1]
+        for j in range(N - 1, 0, -1):
+            Aj = self._step_jacobian(xs[j], self.u0)
+            lam[j] = Aj.T @ lam[j + 1]
+            lam[j, :npos] += c.dt * lx[j - 1]
+        lam[0] = self._step_jacobian(xs[0], self.u0).T @ lam[1]
+        return lam, c_k
+
+    def _rho0_fast(self, xs: Array, memory: ErgodicMemory, phi_k: Coeffs) -> tuple[Vector, Coeffs]:
+        # rho(t_0) = sum_{j=1}^{N} (A_d^T)^j dt l_x(x_j), one matrix-vector product
+        npos = self.dynamics.n_pos
+        lx, c_k = self._l_x(xs[1:, :npos], memory, phi_k)
+        rho0 = self.config.dt * np.einsum("jba,jb->a", self._P_pos, lx)
+        return rho0, c_k
+
+    def action(self, x: Vector, rho: Vector) -> Vector:
+        """Closed-form action of eq. 12, saturated.
+
+        ``u* = (Lambda + R^T)^-1 [Lambda u_0 + h(x)^T rho alpha_d]``, ``Lambda = h^T rho rho^T h``.
+        """
+        h = self.dynamics.h(x)
+        hr = h.T @ rho
+        Lam = np.outer(hr, hr)
+        u = np.linalg.solve(Lam + self.R.T, Lam @ self.u0 + hr * self.config.alpha_d)
+        return np.clip(u, -self.config.u_max, self.config.u_max)
+
+    def plan(self, x: Vector, memory: ErgodicMemory, phi_k: Coeffs) -> Plan:
+        """Prediction, adjoint and action at state ``x`` (Algorithm 1, lines 2-3)."""
+        c = self.config
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"eSAC got a non-finite state {x}")
+        xs = self.predict(x)
+        if c.mode == "paper" and self._lin and c.fast:
+            rho0, c_k = self._rho0_fast(xs, memory, phi_k)
+            return Plan(xs, np.empty((0, x.shape[0])), rho0, self.action(x, rho0), c_k)
+        lam, c_k = self.adjoint(xs, memory, phi_k)
+        rho0 = lam[0]
+        if c.mode == "paper":
+            return Plan(xs, lam, rho0, self.action(x, rho0), c_k)
+        return self._sac_search(xs, lam, c_k, memory, phi_k)
+
+    def _sac_search(self, xs: Array, lam: Array, c_k: Coeffs, memory: ErgodicMemory, phi_k: Coeffs) -> Plan:
+        c = self.config
+        N = c.N
+        # rho(t_j) = A_d^T lambda_{j+1}: sensitivity to an action inserted at t_j
+        rho = np.empty_like(lam[:N])
+        rho[0] = lam[0]
+        for j in range(1, N):
+            rho[j] = self._step_jacobian(xs[j], self.u0).T @ lam[j + 1]
+        us = np.array([self.action(xs[j], rho[j]) for j in range(N)])
+        dJ = np.array([rho[j] @ (self.dynamics.h(xs[j]) @ (us[j] - self.u0)) for j in range(N)])
+        t = np.arange(N) * c.dt
+        J_tau = np.linalg.norm(us, axis=1) + dJ + t**c.beta
+        j = int(np.argmin(J_tau))
+        # backtrack the duration: lambda = T/4, T/8, ... until the predicted cost decreases
+        J0 = self.cost(xs, memory, phi_k)
+        n_steps = max(1, N // 4)
+        chosen = 1
+        while n_steps >= 1:
+            sched = np.tile(self.u0, (N, 1))
+            sched[j : j + n_steps] = us[j]
+            if self.cost(self.predict(xs[0], sched), memory, phi_k) < J0:
+                chosen = n_steps
+                break
+            n_steps //= 2
+        return Plan(xs, lam, rho[0], us[j], c_k, tau_index=j, duration=chosen * c.dt,
+                    extras={"dJ_dlambda": dJ, "J_tau": J_tau})
+
+    def act(self, obs: Observation) -> Vector:
+        """The control to hold for the next sampling period."""
+        c = self.config
+        if c.mode == "paper":
+            return self.plan(obs.x, obs.memory, obs.phi_k).u_star
+        if self._schedule is not None:
+            t0, t1, u = self._schedule
+            if t0 <= obs.t + 1e-12 < t1:
+                return u
+        plan = self.plan(obs.x, obs.memory, obs.phi_k)
+        start = obs.t + plan.tau_index * c.dt
+        self._schedule = (start, start + plan.duration, plan.u_star)
+        return plan.u_star if plan.tau_index == 0 else self.u0.copy()

@@ -1,0 +1,19 @@
+"""Shape estimators: the fast SVM + Platt estimate, the paper-faithful reference, and the
+target density built from them."""
+
+from ergoprobe.estimate.base import Estimator, normalize_density, shape_mask
+from ergoprobe.estimate.svm import CellStore, FastSVM
+from ergoprobe.estimate.svm_paper import PaperSVM
+
+__all__ = ["CellStore", "Estimator", "FastSVM", "PaperSVM", "make_estimator", "normalize_density", "shape_mask"]
+
+
+def make_estimator(name: str, bounds, **kwargs) -> Estimator:
+    """Build an estimator by its command-line name (``svm``, ``svm-paper``)."""
+    from ergoprobe.errors import ConfigError
+
+    if name == "svm":
+        return FastSVM(bounds=bounds, **kwargs)
+    if name == "svm-paper":
+        return PaperSVM(**kwargs)
+    raise ConfigError(f"unknown estimator {name!r}; allowed: svm, svm-paper")

@@ -1,0 +1,97 @@
+"""The estimator interface and what every estimator shares.
+
+Scikit-learn style: ``fit(X, y) -> self`` on all samples, ``partial_fit(X_new, y_new) ->
+self`` on the samples since the last call (the closed loop uses it), then
+``decision_function``, ``predict_proba`` and ``target`` on a grid. Until both classes are
+seen there is nothing to classify and the target is uniform (the paper starts from uniform).
+Depends on numpy and :mod:`ergoprobe.grid`.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from scipy.ndimage import binary_fill_holes
+
+from ergoprobe._types import Array, GridValues, Points
+from ergoprobe.grid import Grid
+
+
+@runtime_checkable
+class Estimator(Protocol):
+    """What the closed loop needs from a shape estimator.
+
+    Attributes
+    ----------
+    fitted_ : bool
+        True once both classes were seen and a boundary was fitted.
+    """
+
+    fitted_: bool
+
+    def fit(self, X: Points, y: Array) -> Estimator:
+        """Fit on all samples ``X`` ``(m, n)``, labels ``y`` ``(m,)`` in {0, 1}."""
+        ...
+
+    def partial_fit(self, X: Points, y: Array) -> Estimator:
+        """Add new samples and refit."""
+        ...
+
+    def decision_function(self, X: Points) -> Array:
+        """``(m,)`` shape estimate ``phi_hat``: positive on the contact side."""
+        ...
+
+    def predict_proba(self, X: Points) -> Array:
+        """``(m,)`` ``P(y = 1 | x)``."""
+        ...
+
+    def grid_proba(self, grid: Grid) -> GridValues:
+        """``P(y = 1 | x)`` at the grid's cell centres, ``grid.shape``."""
+        ...
+
+    def target(self, grid: Grid) -> GridValues:
+        """Unnormalised target density on ``grid`` (the posterior for the SVM)."""
+        ...
+
+
+def check_samples(X: Points, y: Array, n: int | None = None) -> tuple[Points, Array]:
+    """Validate a batch of samples: finite ``(m, n)`` positions, labels in {0, 1}.
+
+    Raises
+    ------
+    ValueError
+        With what is wrong.
+    """
+    X = np.asarray(X, dtype=float)
+    y = np.asarray(y)
+    if X.ndim != 2:
+        raise ValueError(f"X must be (m, n), got shape {X.shape}")
+    if n is not None and X.shape[1] != n:
+        raise ValueError(f"X must have {n} columns, got {X.shape[1]}")
+    if y.shape != (X.shape[0],):
+        raise ValueError(f"y must be ({X.shape[0]},), got {y.shape}")
+    if not np.all(np.isfinite(X)):
+        raise ValueError("X contains NaN or infinite positions")
+    if y.size and not np.all((y == 0) | (y == 1)):
+        raise ValueError("y must hold only 0 and 1")
+    return X, y.astype(np.int8)
+
+
+def normalize_density(values: GridValues, grid: Grid) -> GridValues:
+    """``Phi = values / int values`` on the grid (a density over the workspace)."""
+    v = np.clip(np.asarray(values, dtype=float), 0.0, None)
+    mass = float(v.sum()) * grid.cell_volume
+    if not np.isfinite(mass) or mass <= 0:
+        return np.full(grid.shape, 1.0 / (grid.size * grid.cell_volume))
+    return v / mass
+
+
+def shape_mask(proba: GridValues, fill: bool = True) -> np.ndarray:
+    """Estimated solid ``{x : P(y=1|x) >= 0.5}`` on a grid, enclosed holes filled.
+
+    A probe cannot reach the inside of a solid, so a free region the estimate encloses
+    completely is object: filling it is exact reasoning, not smoothing.
+    """
+    m = np.asarray(proba) >= 0.5
+    return binary_fill_holes(m) if fill else m

@@ -1,0 +1,77 @@
+"""Shared drawing helpers: posterior heatmaps, true and estimated boundaries, trajectories.
+
+Colours follow the paper: posterior in a blue-to-red map, trajectory magenta, true shape
+green, estimate black. Depends on matplotlib.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ergoprobe.estimate.base import shape_mask
+from ergoprobe.grid import Grid
+from ergoprobe.world.scene import Scene, scene_from_dict
+
+CMAP = "jet"
+TRAJ = "magenta"
+TRUE = "limegreen"
+EST = "black"
+
+
+def scene_of(config: dict[str, Any]) -> Scene:
+    """Rebuild the scene stored in a run's configuration."""
+    return scene_from_dict(config["scene"], source="run config")
+
+
+def draw_posterior(ax: plt.Axes, P: np.ndarray, grid: Grid, vmax: float | None = 1.0) -> Any:
+    """Posterior ``P(y=1|x)`` as a heatmap on a 2D grid."""
+    b = grid.bounds
+    return ax.imshow(P.T, origin="lower", extent=(b[0, 0], b[0, 1], b[1, 0], b[1, 1]),
+                     cmap=CMAP, vmin=0.0, vmax=vmax, interpolation="bilinear", aspect="equal")
+
+
+def draw_true(ax: plt.Axes, scene: Scene, cells: int = 300, **kw: Any) -> None:
+    """True object boundaries (the zero level set of ``phi``)."""
+    g = Grid.regular(scene.bounds, cells)
+    phi = scene.sdf(g.points).reshape(g.shape)
+    ax.contour(g.axes[0], g.axes[1], phi.T, levels=[0.0], colors=TRUE, linewidths=kw.pop("lw", 2.0), **kw)
+
+
+def draw_estimate(ax: plt.Axes, P: np.ndarray, grid: Grid, **kw: Any) -> None:
+    """Estimated boundary, the contour of the filled ``P >= 0.5`` region."""
+    m = shape_mask(P).astype(float)
+    if 0 < m.sum() < m.size:
+        ax.contour(grid.axes[0], grid.axes[1], m.T, levels=[0.5], colors=EST, linewidths=kw.pop("lw", 1.5), **kw)
+
+
+def draw_traj(ax: plt.Axes, pos: np.ndarray, **kw: Any) -> None:
+    """Probe trajectory in magenta; its start as a square and end as a circle."""
+    if len(pos) == 0:
+        return
+    ax.plot(pos[:, 0], pos[:, 1], color=TRAJ, lw=kw.pop("lw", 0.8), **kw)
+    ax.plot(pos[0, 0], pos[0, 1], "s", color=TRAJ, ms=6, mec="k", mew=0.5)
+    ax.plot(pos[-1, 0], pos[-1, 1], "o", color=TRAJ, ms=5, mec="k", mew=0.5)
+
+
+def style_axes(ax: plt.Axes, scene: Scene, title: str | None = None) -> None:
+    """Workspace limits, equal aspect, axis labels."""
+    b = scene.bounds
+    ax.set_xlim(b[0, 0], b[0, 1])
+    ax.set_ylim(b[1, 0], b[1, 1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    if title:
+        ax.set_title(title, fontsize=9)
+
+
+def snapshot_index(snap_t: np.ndarray, t: float) -> int:
+    """Index of the last snapshot at or before ``t``."""
+    return int(max(0, np.searchsorted(snap_t, t + 1e-9) - 1))

@@ -1,0 +1,95 @@
+"""The paper's Fig. 1 layout for one run: posterior snapshots with the trajectory window,
+true shape and estimate on top, Gamma over time below. Reads a saved :class:`RunResult`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ergoprobe.grid import Grid
+from ergoprobe.plot.common import (
+    draw_estimate,
+    draw_posterior,
+    draw_traj,
+    draw_true,
+    plt,
+    scene_of,
+    snapshot_index,
+    style_axes,
+)
+from ergoprobe.record import RunResult
+
+PAPER_TIMES = (0.1, 1.0, 2.0, 6.0, 11.0, 30.0)
+
+
+def snapshot_times(duration: float, times: tuple[float, ...] = PAPER_TIMES) -> list[float]:
+    """The paper's snapshot times that fit in ``duration`` (the end always included)."""
+    ts = [t for t in times if t < duration - 1e-9]
+    return [*ts, duration]
+
+
+def plot_summary(result: RunResult, path: str | Path | None = None, times: tuple[float, ...] = PAPER_TIMES):
+    """Fig. 1-style summary of a 2D run.
+
+    Parameters
+    ----------
+    result
+        A finished run (saved or in memory).
+    path
+        Where to write the PNG; the figure is returned either way.
+    times
+        Snapshot times in seconds (clipped to the run's duration).
+    """
+    scene = scene_of(result.config)
+    if scene.dim != 2:
+        raise ValueError("plot_summary draws 2D runs; use ergoprobe.plot.view3d for 3D")
+    a, m = result.arrays, result.metrics
+    tg = Grid(scene.bounds, tuple(result.config["target_grid"]))
+    duration = float(result.config["run"]["duration"])
+    ts = snapshot_times(duration, times)
+    pos = a["x"][:, :2]
+    t = a["t"]
+    fig = plt.figure(figsize=(2.6 * len(ts), 5.6), constrained_layout=True)
+    gs = fig.add_gridspec(2, len(ts), height_ratios=[2.2, 1])
+    prev = 0.0
+    im = None
+    for i, ti in enumerate(ts):
+        ax = fig.add_subplot(gs[0, i])
+        j = snapshot_index(a["snap_t"], ti)
+        im = draw_posterior(ax, a["snap_P"][j], tg)
+        draw_true(ax, scene)
+        draw_estimate(ax, a["snap_P"][j], tg)
+        sel = (t >= prev) & (t <= ti)
+        draw_traj(ax, pos[sel])
+        style_axes(ax, scene, f"t = {ti:g} s")
+        if i:
+            ax.set_ylabel("")
+        prev = ti
+    if im is not None:
+        fig.colorbar(im, ax=fig.axes[: len(ts)], shrink=0.8, label="P(contact | x)")
+    ax = fig.add_subplot(gs[1, :])
+    ax.plot(a["snap_t"], a["snap_gamma"], color="k", lw=1.5, label=r"$\Gamma(t)$")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(r"$\Gamma$ [area]")
+    first = m.get("first_contact_s")
+    if first is not None:
+        ax.axvline(first, color="tab:red", ls="--", lw=1, label=f"first contact ({first:.2f} s)")
+    ax.set_xlim(0, duration)
+    ax.grid(alpha=0.3)
+    ax2 = ax.twinx()
+    ax2.plot(a["snap_t"], a["snap_iou"], color="tab:blue", lw=1, alpha=0.7, label="IoU")
+    ax2.set_ylabel("IoU", color="tab:blue")
+    ax2.set_ylim(0, 1)
+    lines = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
+    ax.legend(lines, [ln.get_label() for ln in lines], loc="upper right", fontsize=8)
+    fig.suptitle(
+        f"{scene.name}: IoU {m.get('iou', np.nan):.3f}, area error {100 * m.get('area_error', np.nan):.1f} %, "
+        f"{m.get('n_contacts', 0)} contacts in {m.get('n_samples', 0)} samples",
+        fontsize=10,
+    )
+    if path is not None:
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    return fig

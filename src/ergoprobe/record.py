@@ -1,0 +1,111 @@
+"""Run results: arrays, the resolved configuration and metrics; atomic save and load.
+
+A run directory holds ``config.json``, ``result.npz`` and ``metrics.json``; figures are drawn
+from these files, never by simulating again. Depends on numpy.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.integer | np.floating | np.bool_):
+        return o.item()
+    if isinstance(o, tuple):
+        return list(o)
+    raise TypeError(f"not JSON serialisable: {type(o)}")
+
+
+def atomic_write_json(path: Path, obj: Any) -> None:
+    """Atomically write ``obj`` as indented JSON (NaN and inf written as null)."""
+
+    def clean(v: Any) -> Any:
+        if isinstance(v, float) and not np.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [clean(x) for x in v]
+        return v
+
+    text = json.dumps(clean(json.loads(json.dumps(obj, default=_json_default))), indent=2)
+    atomic_write_bytes(Path(path), (text + "\n").encode())
+
+
+@dataclass
+class RunResult:
+    """Everything one run produced.
+
+    Attributes
+    ----------
+    arrays : dict of numpy.ndarray
+        ``t (T,)``, ``x (T, n_x)`` true states, ``u (T, n_u)``, ``y (T,)`` readings (-1 when
+        dropped), ``contact (T,)`` true contact flags, ``sample_pos (T, n)`` positions the
+        estimator saw, ``object_hit (T,)`` object touched (-1 for none), ``snap_t (S,)`` and
+        ``snap_P (S, N_1, ..., N_n)`` posterior snapshots on the target grid, ``snap_gamma
+        (S,)``, ``snap_iou (S,)``, ``est_P`` final posterior on the evaluation grid,
+        ``ergodic (S,)`` ergodic metric at the snapshots, ``est_ms``, ``ctrl_ms`` timings.
+    config : dict
+        Resolved configuration, including the scene mapping under ``"scene"``.
+    metrics : dict
+        See :func:`ergoprobe.sim.compute_metrics`.
+    """
+
+    arrays: dict[str, np.ndarray]
+    config: dict[str, Any]
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+    def save(self, out_dir: str | Path) -> Path:
+        """Write ``config.json``, ``result.npz`` and ``metrics.json`` atomically."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        import io
+
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **self.arrays)
+        atomic_write_bytes(out / "result.npz", buf.getvalue())
+        atomic_write_json(out / "config.json", self.config)
+        atomic_write_json(out / "metrics.json", self.metrics)
+        return out
+
+    @classmethod
+    def load(cls, run_dir: str | Path) -> RunResult:
+        """Read a run directory written by :meth:`save`."""
+        d = Path(run_dir)
+        with np.load(d / "result.npz") as z:
+            arrays = {k: z[k] for k in z.files}
+        config = json.loads((d / "config.json").read_text())
+        metrics = json.loads((d / "metrics.json").read_text()) if (d / "metrics.json").exists() else {}
+        return cls(arrays, config, metrics)
+
+    def plot(self, path: str | Path | None = None):
+        """Draw the Fig. 1-style summary (see :func:`ergoprobe.plot.summary.plot_summary`)."""
+        from ergoprobe.plot.summary import plot_summary
+
+        return plot_summary(self, path)

@@ -1,0 +1,263 @@
+"""The closed loop: world -> measurements -> estimator -> target -> controller -> dynamics.
+
+Control and sensing run every ``dt`` (100 Hz); the estimator refits every
+``estimator_every`` periods (10 Hz). The run is deterministic given the seed: one
+``numpy.random.Generator`` drives sensor faults and position noise.
+Depends on every core module; nothing here imports matplotlib.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ergoprobe import __version__
+from ergoprobe._types import GridValues
+from ergoprobe.basis import FourierBasis
+from ergoprobe.config import RunConfig
+from ergoprobe.control.base import Controller, Observation
+from ergoprobe.control.esac import ESAC
+from ergoprobe.dynamics import DoubleIntegrator
+from ergoprobe.ergodic import ErgodicMemory
+from ergoprobe.estimate import make_estimator, normalize_density, shape_mask
+from ergoprobe.estimate.base import Estimator
+from ergoprobe.grid import Grid
+from ergoprobe.metrics import coverage, fraction_outside, per_object_metrics, shape_metrics
+from ergoprobe.record import RunResult
+from ergoprobe.world.contact import ContactModel
+from ergoprobe.world.scene import Scene
+from ergoprobe.world.sensor import ContactSensor
+
+
+@dataclass
+class Components:
+    """The pieces of one closed loop, built by :func:`build`; replace any to experiment."""
+
+    scene: Scene
+    config: RunConfig
+    dynamics: DoubleIntegrator
+    basis: FourierBasis
+    target_grid: Grid
+    eval_grid: Grid
+    estimator: Estimator
+    controller: Controller
+    sensor: ContactSensor
+    contact: ContactModel
+
+
+def grids_for(scene: Scene, config: RunConfig) -> tuple[FourierBasis, Grid, Grid]:
+    """The Fourier basis, the target grid and the evaluation grid for a scene."""
+    three = scene.dim == 3
+    basis = FourierBasis(scene.bounds, config.K_3d if three else config.K)
+    tg = Grid.regular(scene.bounds, config.target_cells_3d if three else config.target_cells)
+    eg = Grid.regular(scene.bounds, config.eval_cells_3d if three else config.eval_cells)
+    return basis, tg, eg
+
+
+def make_controller(name: str, dynamics: DoubleIntegrator, basis: FourierBasis, config: RunConfig) -> Controller:
+    """A controller by name."""
+    if name == "esac":
+        return ESAC(dynamics, basis, config.esac)
+    from ergoprobe.errors import ConfigError
+
+    raise ConfigError(f"unknown controller {name!r}")
+
+
+def build(scene: Scene, config: RunConfig) -> Components:
+    """Assemble the default components for ``scene`` under ``config``."""
+    dyn = DoubleIntegrator(scene.dim)
+    basis, tg, eg = grids_for(scene, config)
+    s = config.svm
+    kwargs: dict[str, Any] = {"sigma": s.sigma, "C": s.C}
+    if config.estimator == "svm":
+        kwargs["cell"] = s.cell
+    est = make_estimator(config.estimator, scene.bounds, **kwargs)
+    ctrl = make_controller(config.controller, dyn, basis, config)
+    sensor = ContactSensor(config.noise, config.noise, config.p_drop)
+    return Components(scene, config, dyn, basis, tg, eg, est, ctrl, sensor, ContactModel(scene, config.walls))
+
+
+def _snapshot_metrics(P: GridValues, true_mask: np.ndarray, grid: Grid) -> tuple[float, float]:
+    m = shape_mask(P)
+    inter = np.count_nonzero(m & true_mask)
+    union = np.count_nonzero(m | true_mask)
+    return float(np.count_nonzero(m != true_mask)) * grid.cell_volume, inter / union if union else 1.0
+
+
+def simulate(
+    scene: Scene,
+    config: RunConfig | None = None,
+    seed: int = 0,
+    components: Components | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> RunResult:
+    """Run the closed loop once.
+
+    Parameters
+    ----------
+    scene
+        The world (objects, bounds, start).
+    config
+        Run parameters; defaults if ``None``.
+    seed
+        Seed of the run's generator: the same seed gives the same arrays, bit for bit.
+    components
+        Prebuilt (possibly customised) components; built from ``config`` if ``None``.
+    progress
+        Called as ``progress(step, steps)`` now and then.
+
+    Returns
+    -------
+    RunResult
+        Arrays, resolved configuration and metrics.
+    """
+    config = config or RunConfig()
+    comp = components or build(scene, config)
+    rng = np.random.default_rng(seed)
+    dyn, basis, tg = comp.dynamics, comp.basis, comp.target_grid
+    n, dt, steps = scene.dim, config.dt, config.steps
+    comp.controller.reset(rng)
+
+    memory = ErgodicMemory(basis)
+    uniform = normalize_density(np.ones(tg.shape), tg)
+    target = uniform
+    proba: GridValues | None = None
+    phi_k = basis.coefficients(target, tg)
+    true_tg = (scene.sdf(tg.points) <= 0).reshape(tg.shape)
+
+    x = np.concatenate([scene.start, np.zeros(dyn.n_x - n)])
+    T_x = np.empty((steps, dyn.n_x))
+    T_u = np.empty((steps, dyn.n_u))
+    T_y = np.empty(steps, dtype=np.int8)
+    T_contact = np.zeros(steps, dtype=bool)
+    T_pos = np.empty((steps, n))
+    T_hit = np.full(steps, -1, dtype=np.int8)
+    est_ms: list[float] = []
+    ctrl_ms = np.empty(steps)
+    snap_every = max(1, int(round(config.snapshot_every / dt)))
+    snap_t, snap_P, snap_gamma, snap_iou, snap_erg = [], [], [], [], []
+    new_X: list[np.ndarray] = []
+    new_y: list[int] = []
+    detection = [None] * len(scene.objects)
+    in_contact = False
+    hit_obj = -1
+    t0_wall = time.perf_counter()
+
+    for k in range(steps):
+        t = k * dt
+        # measurement at the true position; the loop sees a noisy position (odometry error)
+        p_true = x[:n]
+        phi_here = float(scene.sdf(p_true[None])[0])
+        p_seen = p_true + (rng.normal(0.0, config.position_noise, n) if config.position_noise > 0 else 0.0)
+        y = comp.sensor.measure(phi_here, rng)
+        T_x[k], T_pos[k] = x, p_seen
+        T_contact[k] = in_contact or phi_here <= comp.sensor.tolerance
+        if T_contact[k]:
+            hit_obj = int(scene.object_index(p_true[None])[0])
+            T_hit[k] = hit_obj
+            if detection[hit_obj] is None:
+                detection[hit_obj] = t
+        T_y[k] = -1 if y is None else y
+        if y is not None:
+            new_X.append(p_seen)
+            new_y.append(y)
+        memory.add(p_seen, dt)
+
+        if k % config.estimator_every == 0 and new_X:
+            t_e = time.perf_counter()
+            comp.estimator.partial_fit(np.array(new_X), np.array(new_y))
+            new_X, new_y = [], []
+            if comp.estimator.fitted_:
+                proba = comp.estimator.grid_proba(tg)
+                target = normalize_density(comp.estimator.target(tg) if hasattr(comp.estimator, "target") else proba, tg)
+            else:
+                proba, target = None, uniform
+            phi_k = basis.coefficients(target, tg)
+            est_ms.append((time.perf_counter() - t_e) * 1e3)
+
+        if k % snap_every == 0 or k == steps - 1:
+            P = proba if proba is not None else np.zeros(tg.shape)
+            g, i = _snapshot_metrics(P, true_tg, tg)
+            snap_t.append(t)
+            snap_P.append(P.astype(np.float32))
+            snap_gamma.append(g)
+            snap_iou.append(i)
+            snap_erg.append(memory.metric(phi_k))
+
+        t_c = time.perf_counter()
+        obs = Observation(t, np.concatenate([p_seen, x[n:]]), memory, phi_k, tg, target, proba)
+        u = np.asarray(comp.controller.act(obs), dtype=float)
+        ctrl_ms[k] = (time.perf_counter() - t_c) * 1e3
+        if not np.all(np.isfinite(u)):
+            raise FloatingPointError(f"controller returned a non-finite control {u} at t={t:.2f}s")
+        T_u[k] = u
+        x_new = dyn.step(x, u, dt)
+        res = comp.contact.resolve(x[:n], x_new[:n], x_new[n:])
+        x = np.concatenate([res.p, res.v])
+        in_contact = res.contact
+        if progress is not None and (k % 100 == 0 or k == steps - 1):
+            progress(k + 1, steps)
+
+    wall = time.perf_counter() - t0_wall
+    arrays = {
+        "t": np.arange(steps) * dt,
+        "x": T_x,
+        "u": T_u,
+        "y": T_y,
+        "contact": T_contact,
+        "sample_pos": T_pos,
+        "object_hit": T_hit,
+        "snap_t": np.array(snap_t),
+        "snap_P": np.array(snap_P),
+        "snap_gamma": np.array(snap_gamma),
+        "snap_iou": np.array(snap_iou),
+        "ergodic": np.array(snap_erg),
+        "est_ms": np.array(est_ms),
+        "ctrl_ms": ctrl_ms,
+    }
+    eg = comp.eval_grid
+    P_eval = comp.estimator.grid_proba(eg) if comp.estimator.fitted_ else np.zeros(eg.shape)
+    arrays["est_P"] = P_eval.astype(np.float32)
+    cfg = {"version": __version__, "seed": seed, "scene": scene.to_dict(), "run": config.to_dict(),
+           "target_grid": list(tg.shape), "eval_grid": list(eg.shape)}
+    result = RunResult(arrays, cfg)
+    result.metrics = compute_metrics(result, scene, eg, detection, memory.metric(phi_k), wall)
+    return result
+
+
+def compute_metrics(
+    result: RunResult,
+    scene: Scene,
+    eval_grid: Grid,
+    detection: list[float | None],
+    ergodic_final: float,
+    wall_s: float,
+) -> dict[str, Any]:
+    """The metrics of ``metrics.json`` (see the README for each key)."""
+    a = result.arrays
+    est = shape_mask(a["est_P"])
+    sdf_each = scene.sdf_each(eval_grid.points)
+    true = (sdf_each.min(axis=0) <= 0).reshape(eval_grid.shape)
+    m: dict[str, Any] = shape_metrics(est, true, eval_grid)
+    m["per_object"] = per_object_metrics(est, sdf_each, eval_grid)
+    m["detection_times"] = detection
+    m["all_detected"] = all(d is not None for d in detection)
+    m["time_all_detected"] = max(detection) if m["all_detected"] else None  # type: ignore[type-var]
+    m["n_objects"] = len(scene.objects)
+    m["n_detected"] = sum(d is not None for d in detection)
+    m["fraction_outside_domain"] = fraction_outside(a["x"][:, : scene.dim], scene.bounds)
+    m["coverage"] = coverage(a["x"][:, : scene.dim], scene.bounds)
+    m["n_samples"] = int(np.count_nonzero(a["y"] >= 0))
+    m["n_contacts"] = int(np.count_nonzero(a["y"] == 1))
+    m["sim_time_s"] = float(len(a["t"]) * (a["t"][1] - a["t"][0])) if len(a["t"]) > 1 else 0.0
+    m["wall_time_s"] = wall_s
+    m["ergodic_metric_final"] = ergodic_final
+    m["estimator_update_ms_median"] = float(np.median(a["est_ms"])) if len(a["est_ms"]) else 0.0
+    m["control_step_ms_median"] = float(np.median(a["ctrl_ms"]))
+    first = [d for d in detection if d is not None]
+    m["first_contact_s"] = min(first) if first else None
+    return m

@@ -1,0 +1,123 @@
+"""Non-penetration: the probe stops at the surface ``phi = 0`` and never enters an object.
+
+A step that would cross the surface is cut at the crossing (bisection on ``phi`` along the
+step), the rest of the step slides along the tangent plane (frictionless contact), and the
+inward normal velocity is removed. Workspace walls act the same way on the box faces.
+Depends on :mod:`ergoprobe.world.scene`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ergoprobe._types import Vector
+from ergoprobe.world.scene import Scene
+
+
+@dataclass(frozen=True)
+class ContactResult:
+    """Outcome of one resolved step.
+
+    Attributes
+    ----------
+    p, v
+        ``(n,)`` resolved position and velocity.
+    contact
+        True when the step was stopped by an object.
+    wall
+        True when the step was stopped by a workspace wall.
+    """
+
+    p: Vector
+    v: Vector
+    contact: bool
+    wall: bool
+
+
+class ContactModel:
+    """Resolve probe steps against a scene's objects and walls.
+
+    Parameters
+    ----------
+    scene
+        The world.
+    walls
+        Clamp the probe to the workspace box (a robot's reachable box). With ``False`` only
+        the controller's barrier keeps it inside.
+    bisection_steps
+        Iterations locating the crossing; 40 halve a 0.01 step to ~1e-14.
+    """
+
+    def __init__(self, scene: Scene, walls: bool = True, bisection_steps: int = 40):
+        self.scene = scene
+        self.walls = walls
+        self.bisection_steps = bisection_steps
+        self._lo = scene.bounds[:, 0]
+        self._hi = scene.bounds[:, 1]
+
+    def phi(self, p: Vector) -> float:
+        """Boundary function at one point."""
+        return float(self.scene.sdf(p[None])[0])
+
+    def normal(self, p: Vector, eps: float = 1e-7) -> Vector:
+        """Outward unit normal ``grad phi / |grad phi|`` by central differences."""
+        n = p.shape[0]
+        pts = np.repeat(p[None], 2 * n, axis=0)
+        pts[np.arange(n), np.arange(n)] += eps
+        pts[n + np.arange(n), np.arange(n)] -= eps
+        d = self.scene.sdf(pts)
+        g = (d[:n] - d[n:]) / (2 * eps)
+        norm = np.linalg.norm(g)
+        return g / norm if norm > 0 else np.zeros(n)
+
+    def resolve(self, p_old: Vector, p_new: Vector, v_new: Vector) -> ContactResult:
+        """Cut the step ``p_old -> p_new`` at the first surface it crosses.
+
+        Parameters
+        ----------
+        p_old
+            ``(n,)`` position before the step, outside every object (``phi >= 0``).
+        p_new, v_new
+            ``(n,)`` unconstrained position and velocity after the step.
+        """
+        p, v = p_new.copy(), v_new.copy()
+        wall = False
+        if self.walls:
+            lo_hit, hi_hit = p < self._lo, p > self._hi
+            if np.any(lo_hit | hi_hit):
+                wall = True
+                p = np.clip(p, self._lo, self._hi)
+                v[lo_hit] = np.maximum(v[lo_hit], 0.0)
+                v[hi_hit] = np.minimum(v[hi_hit], 0.0)
+        if self.phi(p) >= 0.0:
+            return ContactResult(p, v, False, wall)
+
+        # bisection for the crossing s* on p_old + s (p - p_old); keep the outside end
+        d = p - p_old
+        lo, hi = 0.0, 1.0
+        for _ in range(self.bisection_steps):
+            mid = 0.5 * (lo + hi)
+            if self.phi(p_old + mid * d) >= 0.0:
+                lo = mid
+            else:
+                hi = mid
+        p_c = p_old + lo * d
+        n = self.normal(p_c)
+        # slide the rest of the step along the tangent plane, then back onto the surface
+        rest = (1.0 - lo) * d
+        p_s = p_c + rest - np.dot(rest, n) * n
+        for _ in range(3):
+            ph = self.phi(p_s)
+            if ph >= 0.0:
+                break
+            p_s = p_s - ph * self.normal(p_s)
+        if self.walls:
+            p_s = np.clip(p_s, self._lo, self._hi)
+        p_out = p_s if self.phi(p_s) >= 0.0 else p_c
+        # remove the inward normal velocity
+        vn = float(np.dot(v, n))
+        if vn < 0.0:
+            v = v - vn * n
+        return ContactResult(p_out, v, True, wall)

@@ -1,0 +1,269 @@
+"""Scenes: a box workspace, a probe start and the objects in it; built-ins and scene files.
+
+A scene's boundary function is the union of its objects, ``phi(x) = min_j phi_j(x)``.
+Scene files are YAML or JSON with the keys ``name, dim, bounds, start, objects``; every key
+is checked and an error names the file, the key and what is allowed.
+Depends on :mod:`ergoprobe.world.shapes`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ergoprobe._types import Array, Points, Vector
+from ergoprobe.errors import ConfigError
+from ergoprobe.grid import as_bounds
+from ergoprobe.world.shapes import Box, Circle, Polygon, Shape, Torus, shape_from_spec
+
+SCENE_KEYS = ("name", "dim", "bounds", "start", "objects")
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A workspace box with objects.
+
+    Parameters
+    ----------
+    bounds
+        ``(n, 2)`` workspace box.
+    objects
+        The objects; at least one.
+    start
+        ``(n,)`` probe start position (velocity starts at zero).
+    name
+        Display name.
+    description
+        One line for ``ergoprobe scenes``.
+    """
+
+    bounds: Array
+    objects: tuple[Shape, ...]
+    start: Vector
+    name: str = "scene"
+    description: str = ""
+    source: str = field(default="scene", repr=False)
+
+    def __post_init__(self) -> None:
+        b = as_bounds(self.bounds)
+        object.__setattr__(self, "bounds", b)
+        object.__setattr__(self, "objects", tuple(self.objects))
+        object.__setattr__(self, "start", np.asarray(self.start, dtype=float))
+        self.validate()
+
+    @property
+    def dim(self) -> int:
+        """Workspace dimension."""
+        return self.bounds.shape[0]
+
+    def validate(self) -> None:
+        """Check objects and start against the workspace; raise :class:`ConfigError`."""
+        src = self.source
+        if not self.objects:
+            raise ConfigError("a scene needs at least one object", source=src, key="objects")
+        tol = 1e-9
+        for j, obj in enumerate(self.objects):
+            if obj.dim != self.dim:
+                raise ConfigError(f"object is {obj.dim}D in a {self.dim}D scene", source=src, key=f"objects[{j}]")
+            bb = obj.bbox()
+            if np.any(bb[:, 0] < self.bounds[:, 0] - tol) or np.any(bb[:, 1] > self.bounds[:, 1] + tol):
+                raise ConfigError(
+                    f"object extends outside the bounds {self.bounds.tolist()} (its box is "
+                    f"{np.round(bb, 4).tolist()})",
+                    source=src,
+                    key=f"objects[{j}]",
+                )
+        s = self.start
+        if s.shape != (self.dim,) or not np.all(np.isfinite(s)):
+            raise ConfigError(f"must be {self.dim} finite numbers, got {s.tolist()}", source=src, key="start")
+        if np.any(s < self.bounds[:, 0]) or np.any(s > self.bounds[:, 1]):
+            raise ConfigError(f"start {s.tolist()} is outside the bounds {self.bounds.tolist()}", source=src, key="start")
+        d = self.sdf(s[None])[0]
+        if d <= 0:
+            j = int(self.object_index(s[None])[0])
+            raise ConfigError(f"start {s.tolist()} is inside object {j} ({self.objects[j].type_name})", source=src, key="start")
+
+    def sdf(self, x: Points) -> Array:
+        """Union boundary function ``phi(x) = min_j phi_j(x)``, ``(m,)`` for ``(m, n)``."""
+        x = np.atleast_2d(x)
+        return np.min(np.stack([o.sdf(x) for o in self.objects]), axis=0)
+
+    def sdf_each(self, x: Points) -> Array:
+        """``(n_objects, m)`` per-object boundary functions."""
+        x = np.atleast_2d(x)
+        return np.stack([o.sdf(x) for o in self.objects])
+
+    def object_index(self, x: Points) -> np.ndarray:
+        """``(m,)`` index of the nearest object."""
+        return np.argmin(self.sdf_each(x), axis=0)
+
+    def with_start(self, start: Vector) -> Scene:
+        """The same scene with another probe start."""
+        return Scene(self.bounds, self.objects, np.asarray(start, float), self.name, self.description, self.source)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scene-file mapping that rebuilds this scene."""
+        return {
+            "name": self.name,
+            "dim": self.dim,
+            "bounds": self.bounds.tolist(),
+            "start": self.start.tolist(),
+            "objects": [o.spec() for o in self.objects],
+        }
+
+
+# -- built-in scenes of the paper ---------------------------------------------------------------
+def _unit(n: int) -> Array:
+    return np.array([[0.0, 1.0]] * n)
+
+
+def _regular(center: tuple[float, float], radius: float, k: int, phase: float) -> Array:
+    a = phase + np.arange(k) * 2 * np.pi / k
+    return np.stack([center[0] + radius * np.cos(a), center[1] + radius * np.sin(a)], 1)
+
+
+def _clover(center: tuple[float, float], r0: float, m: int = 240) -> Array:
+    # four-leaf polar curve r = r0 (0.72 + 0.28 cos 4 theta)
+    a = np.arange(m) * 2 * np.pi / m
+    r = r0 * (0.72 + 0.28 * np.cos(4 * a))
+    return np.stack([center[0] + r * np.cos(a), center[1] + r * np.sin(a)], 1)
+
+
+def _sine(m: int = 200) -> Array:
+    # region under y = 0.3 + 0.1 sin(3 pi x) across the workspace
+    x = np.linspace(1.0, 0.0, m)
+    top = np.stack([x, 0.3 + 0.1 * np.sin(3 * np.pi * x)], 1)
+    return np.vstack([[[0.0, 0.0], [1.0, 0.0]], top])
+
+
+def _builtins() -> dict[str, Scene]:
+    B2 = _unit(2)
+    s = {}
+    s["square"] = Scene(B2, (Box(np.array([0.5, 0.5]), np.array([0.3, 0.3])),), np.array([0.1, 0.1]),
+                        "square", "Fig. 1: a 0.3 x 0.3 square at the centre")
+    s["circle"] = Scene(B2, (Circle(np.array([0.5, 0.5]), 0.15),), np.array([0.1, 0.1]),
+                        "circle", "Baxter table: a disc of radius 0.15")
+    s["triangle"] = Scene(B2, (Polygon(_regular((0.5, 0.47), 0.2, 3, np.pi / 2)),), np.array([0.1, 0.1]),
+                          "triangle", "Baxter table: an equilateral triangle, circumradius 0.2")
+    s["diamond"] = Scene(B2, (Polygon(np.array([[0.5, 0.27], [0.66, 0.5], [0.5, 0.73], [0.34, 0.5]])),),
+                         np.array([0.1, 0.1]), "diamond", "Fig. diffShapes: a rhombus, diagonals 0.32 x 0.46")
+    s["clover"] = Scene(B2, (Polygon(_clover((0.5, 0.5), 0.2)),), np.array([0.1, 0.1]),
+                        "clover", "Fig. diffShapes: a four-leaf clover, outer radius 0.2")
+    s["sine"] = Scene(B2, (Polygon(_sine()),), np.array([0.5, 0.9]),
+                      "sine", "Fig. sine: the surface y = 0.3 + 0.1 sin(3 pi x) across the workspace")
+    s["multi"] = Scene(
+        B2,
+        (
+            Circle(np.array([0.25, 0.72]), 0.1),
+            Box(np.array([0.72, 0.7]), np.array([0.16, 0.16]), 20.0),
+            Polygon(_regular((0.62, 0.25), 0.12, 3, np.pi / 2)),
+        ),
+        np.array([0.1, 0.1]),
+        "multi",
+        "Fig. mult_obj: a disc, a rotated square and a triangle",
+    )
+    s["torus"] = Scene(_unit(3), (Torus(np.array([0.5, 0.5, 0.5]), 0.25, 0.1),), np.array([0.1, 0.1, 0.1]),
+                       "torus", "Fig. torus: ring radius 0.25, tube radius 0.1 (3D)")
+    for name, sc in s.items():
+        object.__setattr__(sc, "source", f"built-in scene '{name}'")
+    return s
+
+
+BUILTIN_SCENES: dict[str, Scene] = _builtins()
+
+
+# -- scene files ---------------------------------------------------------------------------------
+def _read_mapping(path: Path) -> Mapping[str, Any]:
+    src = str(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".yaml", ".yml", ".json"):
+        raise ConfigError("scene files must end in .yaml, .yml or .json", source=src)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"cannot read the file ({exc.strerror})", source=src) from None
+    if suffix == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}", source=src) from None
+    else:
+        import yaml
+
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+            raise ConfigError(f"not valid YAML{at}: {getattr(exc, 'problem', exc)}", source=src) from None
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"the file must hold a mapping with keys {', '.join(SCENE_KEYS)}", source=src)
+    return data
+
+
+def scene_from_dict(data: Mapping[str, Any], source: str = "scene") -> Scene:
+    """Build a :class:`Scene` from a scene-file mapping, checking every key."""
+    for key in data:
+        if key not in SCENE_KEYS:
+            raise ConfigError(f"unknown key; allowed: {', '.join(SCENE_KEYS)}", source=source, key=str(key))
+    for key in ("bounds", "objects"):
+        if key not in data:
+            raise ConfigError("missing required key", source=source, key=key)
+    dim = data.get("dim", None)
+    try:
+        bounds = as_bounds(data["bounds"])
+    except ConfigError as exc:
+        raise ConfigError(exc.message, source=source, key="bounds") from None
+    if dim is None:
+        dim = bounds.shape[0]
+    if isinstance(dim, bool) or dim not in (2, 3):
+        raise ConfigError(f"must be 2 or 3, got {dim!r}", source=source, key="dim")
+    if bounds.shape[0] != dim:
+        raise ConfigError(f"has {bounds.shape[0]} rows but dim is {dim}", source=source, key="bounds")
+    objs = data["objects"]
+    if not isinstance(objs, list) or not objs:
+        raise ConfigError("must be a non-empty list of objects", source=source, key="objects")
+    shapes = []
+    for j, spec in enumerate(objs):
+        try:
+            shapes.append(shape_from_spec(spec, dim, where=source))
+        except ConfigError as exc:
+            key = f"objects[{j}]" + (f".{exc.key}" if exc.key else "")
+            raise ConfigError(exc.message, source=source, key=key) from None
+    if "start" in data:
+        try:
+            start = np.asarray(data["start"], dtype=float)
+        except (TypeError, ValueError):
+            raise ConfigError(f"must be {dim} numbers, got {data['start']!r}", source=source, key="start") from None
+    else:
+        start = bounds[:, 0] + 0.1 * (bounds[:, 1] - bounds[:, 0])
+    name = data.get("name", None)
+    if name is not None and not isinstance(name, str):
+        raise ConfigError(f"must be a string, got {name!r}", source=source, key="name")
+    return Scene(bounds, tuple(shapes), start, name or Path(source).stem, source=source)
+
+
+def load_scene(name_or_path: str | Path) -> Scene:
+    """A built-in scene by name, or a scene file (``.yaml``, ``.yml``, ``.json``).
+
+    Raises
+    ------
+    ConfigError
+        Unknown name, unreadable file, or any invalid key or value.
+    """
+    key = str(name_or_path)
+    if key in BUILTIN_SCENES:
+        return BUILTIN_SCENES[key]
+    path = Path(key)
+    if path.suffix.lower() in (".yaml", ".yml", ".json") or path.exists():
+        if not path.exists():
+            raise ConfigError("no such file", source=key)
+        return scene_from_dict(_read_mapping(path), source=key)
+    raise ConfigError(
+        f"unknown scene {key!r}; built-ins: {', '.join(BUILTIN_SCENES)}, or a path to a .yaml/.yml/.json file"
+    )
