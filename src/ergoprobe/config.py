@@ -18,6 +18,7 @@ import numpy as np
 
 from ergoprobe.control.esac import ESACConfig
 from ergoprobe.errors import ConfigError
+from ergoprobe.estimate.target import TargetConfig
 
 CONTROLLERS = ("esac",)
 ESTIMATORS = ("svm", "svm-paper")
@@ -76,6 +77,12 @@ class RunConfig:
         (odometry error), workspace units.
     walls
         Clamp the probe to the workspace box.
+    restitution
+        Coefficient of restitution of object contacts (0: resting contact, 1: elastic).
+    blocked_depth
+        When a step is stopped by an object, a contact sample is also given to the
+        estimator this far ahead of the impact point along the motion (the space the
+        probe could not enter is solid); 0 disables it.
     snapshot_every
         Seconds between saved estimate snapshots.
     controller, estimator
@@ -100,6 +107,9 @@ class RunConfig:
     estimator: str = "svm"
     esac: ESACConfig = field(default_factory=ESACConfig)
     svm: EstimatorConfig = field(default_factory=EstimatorConfig)
+    target: TargetConfig = field(default_factory=TargetConfig)
+    restitution: float = 0.8
+    blocked_depth: float = 0.03
 
     def __post_init__(self) -> None:
         def positive(name: str) -> None:
@@ -117,12 +127,20 @@ class RunConfig:
             raise ConfigError(f"must be in [0, 0.5), got {self.noise}", key="noise")
         if not 0.0 <= self.p_drop < 1.0:
             raise ConfigError(f"must be in [0, 1), got {self.p_drop}", key="p_drop")
+        if not 0.0 <= self.restitution <= 1.0:
+            raise ConfigError(f"must be in [0, 1], got {self.restitution}", key="restitution")
+        if not self.blocked_depth >= 0.0:
+            raise ConfigError(f"must be >= 0, got {self.blocked_depth}", key="blocked_depth")
         if not self.position_noise >= 0.0:
             raise ConfigError(f"must be >= 0, got {self.position_noise}", key="position_noise")
         if self.controller not in CONTROLLERS:
-            raise ConfigError(f"unknown controller {self.controller!r}; allowed: {', '.join(CONTROLLERS)}", key="controller")
+            raise ConfigError(
+                f"unknown controller {self.controller!r}; allowed: {', '.join(CONTROLLERS)}", key="controller"
+            )
         if self.estimator not in ESTIMATORS:
-            raise ConfigError(f"unknown estimator {self.estimator!r}; allowed: {', '.join(ESTIMATORS)}", key="estimator")
+            raise ConfigError(
+                f"unknown estimator {self.estimator!r}; allowed: {', '.join(ESTIMATORS)}", key="estimator"
+            )
         if abs(self.esac.dt - self.dt) > 1e-12:
             object.__setattr__(self, "esac", dataclasses.replace(self.esac, dt=self.dt))
 
@@ -153,7 +171,9 @@ def _build(cls: type, data: Mapping[str, Any], source: str, prefix: str = "") ->
     for key, val in data.items():
         if key not in fields:
             raise ConfigError(f"unknown key; allowed: {', '.join(fields)}", source=source, key=prefix + str(key))
-        sub = {"esac": ESACConfig, "svm": EstimatorConfig}.get(key) if cls is RunConfig else None
+        sub = (
+            {"esac": ESACConfig, "svm": EstimatorConfig, "target": TargetConfig}.get(key) if cls is RunConfig else None
+        )
         if sub is not None:
             kwargs[key] = _build(sub, val, source, prefix + key + ".")
         else:
@@ -161,7 +181,9 @@ def _build(cls: type, data: Mapping[str, Any], source: str, prefix: str = "") ->
     try:
         return cls(**kwargs)
     except ConfigError as exc:
-        key = exc.key if exc.key is None or exc.key.startswith(prefix) or not prefix else prefix + exc.key.split(".")[-1]
+        key = (
+            exc.key if exc.key is None or exc.key.startswith(prefix) or not prefix else prefix + exc.key.split(".")[-1]
+        )
         raise ConfigError(exc.message, source=source, key=key) from None
     except TypeError as exc:
         raise ConfigError(str(exc), source=source) from None

@@ -59,10 +59,7 @@ class Grid:
             raise ConfigError(f"grid shape {self.shape} does not match {b.shape[0]} dimensions")
         object.__setattr__(self, "bounds", b)
         object.__setattr__(self, "shape", shape)
-        axes = tuple(
-            b[i, 0] + (np.arange(shape[i]) + 0.5) * (b[i, 1] - b[i, 0]) / shape[i]
-            for i in range(len(shape))
-        )
+        axes = tuple(b[i, 0] + (np.arange(shape[i]) + 0.5) * (b[i, 1] - b[i, 0]) / shape[i] for i in range(len(shape)))
         object.__setattr__(self, "_axes", axes)
 
     @classmethod

@@ -23,8 +23,9 @@ from ergoprobe.control.base import Controller, Observation
 from ergoprobe.control.esac import ESAC
 from ergoprobe.dynamics import DoubleIntegrator
 from ergoprobe.ergodic import ErgodicMemory
-from ergoprobe.estimate import make_estimator, normalize_density, shape_mask
-from ergoprobe.estimate.base import Estimator
+from ergoprobe.estimate import make_estimator, normalize_density
+from ergoprobe.estimate.base import Estimator, estimate_mask
+from ergoprobe.estimate.target import posterior_target
 from ergoprobe.grid import Grid
 from ergoprobe.metrics import coverage, fraction_outside, per_object_metrics, shape_metrics
 from ergoprobe.record import RunResult
@@ -78,11 +79,12 @@ def build(scene: Scene, config: RunConfig) -> Components:
     est = make_estimator(config.estimator, scene.bounds, **kwargs)
     ctrl = make_controller(config.controller, dyn, basis, config)
     sensor = ContactSensor(config.noise, config.noise, config.p_drop)
-    return Components(scene, config, dyn, basis, tg, eg, est, ctrl, sensor, ContactModel(scene, config.walls))
+    return Components(
+        scene, config, dyn, basis, tg, eg, est, ctrl, sensor, ContactModel(scene, config.walls, config.restitution)
+    )
 
 
-def _snapshot_metrics(P: GridValues, true_mask: np.ndarray, grid: Grid) -> tuple[float, float]:
-    m = shape_mask(P)
+def _snapshot_metrics(m: np.ndarray, true_mask: np.ndarray, grid: Grid) -> tuple[float, float]:
     inter = np.count_nonzero(m & true_mask)
     union = np.count_nonzero(m | true_mask)
     return float(np.count_nonzero(m != true_mask)) * grid.cell_volume, inter / union if union else 1.0
@@ -139,7 +141,7 @@ def simulate(
     est_ms: list[float] = []
     ctrl_ms = np.empty(steps)
     snap_every = max(1, int(round(config.snapshot_every / dt)))
-    snap_t, snap_P, snap_gamma, snap_iou, snap_erg = [], [], [], [], []
+    snap_t, snap_P, snap_mask, snap_gamma, snap_iou, snap_erg = [], [], [], [], [], []
     new_X: list[np.ndarray] = []
     new_y: list[int] = []
     detection = [None] * len(scene.objects)
@@ -173,7 +175,8 @@ def simulate(
             new_X, new_y = [], []
             if comp.estimator.fitted_:
                 proba = comp.estimator.grid_proba(tg)
-                target = normalize_density(comp.estimator.target(tg) if hasattr(comp.estimator, "target") else proba, tg)
+                solid = estimate_mask(comp.estimator, tg)
+                target = posterior_target(comp.estimator.target(tg), solid, tg, config.target)
             else:
                 proba, target = None, uniform
             phi_k = basis.coefficients(target, tg)
@@ -181,9 +184,11 @@ def simulate(
 
         if k % snap_every == 0 or k == steps - 1:
             P = proba if proba is not None else np.zeros(tg.shape)
-            g, i = _snapshot_metrics(P, true_tg, tg)
+            mask = estimate_mask(comp.estimator, tg)
+            g, i = _snapshot_metrics(mask, true_tg, tg)
             snap_t.append(t)
             snap_P.append(P.astype(np.float32))
+            snap_mask.append(mask)
             snap_gamma.append(g)
             snap_iou.append(i)
             snap_erg.append(memory.metric(phi_k))
@@ -197,6 +202,13 @@ def simulate(
         T_u[k] = u
         x_new = dyn.step(x, u, dt)
         res = comp.contact.resolve(x[:n], x_new[:n], x_new[n:])
+        if res.contact and config.blocked_depth > 0:
+            # blocked motion: the probe was stopped, so the space just ahead of it is solid
+            d = x_new[:n] - x[:n]
+            norm = float(np.linalg.norm(d))
+            if norm > 0:
+                new_X.append(res.p + config.blocked_depth * d / norm + (p_seen - p_true))
+                new_y.append(1)
         x = np.concatenate([res.p, res.v])
         in_contact = res.contact
         if progress is not None and (k % 100 == 0 or k == steps - 1):
@@ -213,6 +225,7 @@ def simulate(
         "object_hit": T_hit,
         "snap_t": np.array(snap_t),
         "snap_P": np.array(snap_P),
+        "snap_mask": np.array(snap_mask),
         "snap_gamma": np.array(snap_gamma),
         "snap_iou": np.array(snap_iou),
         "ergodic": np.array(snap_erg),
@@ -222,8 +235,15 @@ def simulate(
     eg = comp.eval_grid
     P_eval = comp.estimator.grid_proba(eg) if comp.estimator.fitted_ else np.zeros(eg.shape)
     arrays["est_P"] = P_eval.astype(np.float32)
-    cfg = {"version": __version__, "seed": seed, "scene": scene.to_dict(), "run": config.to_dict(),
-           "target_grid": list(tg.shape), "eval_grid": list(eg.shape)}
+    arrays["est_mask"] = estimate_mask(comp.estimator, eg)
+    cfg = {
+        "version": __version__,
+        "seed": seed,
+        "scene": scene.to_dict(),
+        "run": config.to_dict(),
+        "target_grid": list(tg.shape),
+        "eval_grid": list(eg.shape),
+    }
     result = RunResult(arrays, cfg)
     result.metrics = compute_metrics(result, scene, eg, detection, memory.metric(phi_k), wall)
     return result
@@ -239,7 +259,7 @@ def compute_metrics(
 ) -> dict[str, Any]:
     """The metrics of ``metrics.json`` (see the README for each key)."""
     a = result.arrays
-    est = shape_mask(a["est_P"])
+    est = a["est_mask"]
     sdf_each = scene.sdf_each(eval_grid.points)
     true = (sdf_each.min(axis=0) <= 0).reshape(eval_grid.shape)
     m: dict[str, Any] = shape_metrics(est, true, eval_grid)

@@ -307,8 +307,9 @@ class ESAC:
                 chosen = n_steps
                 break
             n_steps //= 2
-        return Plan(xs, lam, rho[0], us[j], c_k, tau_index=j, duration=chosen * c.dt,
-                    extras={"dJ_dlambda": dJ, "J_tau": J_tau})
+        return Plan(
+            xs, lam, rho[0], us[j], c_k, tau_index=j, duration=chosen * c.dt, extras={"dJ_dlambda": dJ, "J_tau": J_tau}
+        )
 
     def act(self, obs: Observation) -> Vector:
         """The control to hold for the next sampling period."""

@@ -1,11 +1,21 @@
 """Shape estimators: the fast SVM + Platt estimate, the paper-faithful reference, and the
 target density built from them."""
 
-from ergoprobe.estimate.base import Estimator, normalize_density, shape_mask
+from ergoprobe.estimate.base import Estimator, contact_level, estimate_mask, normalize_density, shape_mask
 from ergoprobe.estimate.svm import CellStore, FastSVM
 from ergoprobe.estimate.svm_paper import PaperSVM
 
-__all__ = ["CellStore", "Estimator", "FastSVM", "PaperSVM", "make_estimator", "normalize_density", "shape_mask"]
+__all__ = [
+    "CellStore",
+    "Estimator",
+    "FastSVM",
+    "PaperSVM",
+    "contact_level",
+    "estimate_mask",
+    "make_estimator",
+    "normalize_density",
+    "shape_mask",
+]
 
 
 def make_estimator(name: str, bounds, **kwargs) -> Estimator:

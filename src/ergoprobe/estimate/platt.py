@@ -54,10 +54,9 @@ def platt_fit(
     sigma = 1e-12  # Hessian ridge, as in Lin et al.
 
     def objective(A: float, B: float) -> float:
-        fApB = f * A + B
-        # sum w [t fApB + log(1 + exp(-fApB))], stable on both signs
-        return float(np.sum(w * np.where(fApB >= 0, t * fApB + np.log1p(np.exp(-fApB)),
-                                         (t - 1.0) * fApB + np.log1p(np.exp(fApB)))))
+        z = f * A + B
+        # sum w [t z + log(1 + exp(-z))], with log(1 + exp(-z)) = max(-z, 0) + log1p(exp(-|z|))
+        return float(np.sum(w * (t * z + np.maximum(-z, 0.0) + np.log1p(np.exp(-np.abs(z))))))
 
     fval = objective(A, B)
     for _ in range(max_iter):

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ergoprobe._types import Array, GridValues, Points
-from ergoprobe.estimate.base import check_samples
+from ergoprobe.estimate.base import check_samples, contact_level
 from ergoprobe.estimate.platt import platt_fit, platt_proba
 from ergoprobe.grid import Grid
 
@@ -32,7 +32,7 @@ class CellStore:
     def __init__(self, grid: Grid):
         self.grid = grid
         self.count = np.zeros((2, grid.size))
-        self.sum = np.zeros((2, grid.size, grid.n))
+        self.sum = np.zeros((grid.n, 2, grid.size))  # axis-major: each sum[i] is contiguous
         self.n_samples = 0
 
     def add(self, X: Points, y: Array) -> None:
@@ -41,16 +41,17 @@ class CellStore:
             return
         idx = self.grid.cell_index(X)
         flat = y.astype(np.int64) * self.grid.size + idx
-        self.count.reshape(-1)[:] += np.bincount(flat, minlength=2 * self.grid.size)
+        size2 = 2 * self.grid.size
+        self.count += np.bincount(flat, minlength=size2).reshape(2, -1)
         for i in range(self.grid.n):
-            self.sum[..., i].reshape(-1)[:] += np.bincount(flat, weights=X[:, i], minlength=2 * self.grid.size)
+            self.sum[i] += np.bincount(flat, weights=X[:, i], minlength=size2).reshape(2, -1)
         self.n_samples += X.shape[0]
 
     def points(self) -> tuple[Points, Array, Array]:
         """Training set: mean positions ``(p, n)``, labels ``(p,)`` and counts ``(p,)``."""
         lab, cell = np.nonzero(self.count)
         cnt = self.count[lab, cell]
-        X = self.sum[lab, cell] / cnt[:, None]
+        X = self.sum[:, lab, cell].T / cnt[:, None]
         return X, lab.astype(np.int8), cnt
 
 
@@ -140,6 +141,7 @@ class FastSVM:
         f = self.decision_function(Xc)
         self._platt = platt_fit(f, yc, w, init=self._platt)
         self.A_, self.B_ = self._platt
+        self.level_ = contact_level(f[yc == 1], cnt[yc == 1])
         self.fitted_ = True
         return self
 
@@ -151,9 +153,7 @@ class FastSVM:
             return np.full(X.shape[0], -1.0)
         g = 1.0 / self.sigma**2
         d2 = (
-            np.sum(X * X, 1)[:, None]
-            - 2.0 * X @ self.support_vectors_.T
-            + np.sum(self.support_vectors_**2, 1)[None, :]
+            np.sum(X * X, 1)[:, None] - 2.0 * X @ self.support_vectors_.T + np.sum(self.support_vectors_**2, 1)[None, :]
         )
         return np.exp(-g * np.maximum(d2, 0.0)) @ self.dual_coef_ + self.intercept_
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ergoprobe._types import Array, GridValues, Points
-from ergoprobe.estimate.base import check_samples
+from ergoprobe.estimate.base import check_samples, contact_level
 from ergoprobe.grid import Grid
 
 
@@ -66,6 +66,8 @@ class PaperSVM:
             return self
         self.model_ = self._model().fit(self._X, self._y)
         self.fitted_ = True
+        pos = self._y == 1
+        self.level_ = contact_level(self.decision_function(self._X[pos]))
         return self
 
     def decision_function(self, X: Points) -> Array:
@@ -79,6 +81,9 @@ class PaperSVM:
         if not self.fitted_:
             return np.full(X.shape[0], self.rate_ if hasattr(self, "rate_") else 0.5)
         return self.model_.predict_proba(X)[:, 1]
+
+    def grid_decision(self, grid: Grid) -> GridValues:
+        return self.decision_function(grid.points).reshape(grid.shape)
 
     def grid_proba(self, grid: Grid) -> GridValues:
         return self.predict_proba(grid.points).reshape(grid.shape)

@@ -15,7 +15,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ergoprobe.estimate.base import shape_mask
 from ergoprobe.grid import Grid
 from ergoprobe.world.scene import Scene, scene_from_dict
 
@@ -33,8 +32,16 @@ def scene_of(config: dict[str, Any]) -> Scene:
 def draw_posterior(ax: plt.Axes, P: np.ndarray, grid: Grid, vmax: float | None = 1.0) -> Any:
     """Posterior ``P(y=1|x)`` as a heatmap on a 2D grid."""
     b = grid.bounds
-    return ax.imshow(P.T, origin="lower", extent=(b[0, 0], b[0, 1], b[1, 0], b[1, 1]),
-                     cmap=CMAP, vmin=0.0, vmax=vmax, interpolation="bilinear", aspect="equal")
+    return ax.imshow(
+        P.T,
+        origin="lower",
+        extent=(b[0, 0], b[0, 1], b[1, 0], b[1, 1]),
+        cmap=CMAP,
+        vmin=0.0,
+        vmax=vmax,
+        interpolation="bilinear",
+        aspect="equal",
+    )
 
 
 def draw_true(ax: plt.Axes, scene: Scene, cells: int = 300, **kw: Any) -> None:
@@ -44,9 +51,9 @@ def draw_true(ax: plt.Axes, scene: Scene, cells: int = 300, **kw: Any) -> None:
     ax.contour(g.axes[0], g.axes[1], phi.T, levels=[0.0], colors=TRUE, linewidths=kw.pop("lw", 2.0), **kw)
 
 
-def draw_estimate(ax: plt.Axes, P: np.ndarray, grid: Grid, **kw: Any) -> None:
-    """Estimated boundary, the contour of the filled ``P >= 0.5`` region."""
-    m = shape_mask(P).astype(float)
+def draw_estimate(ax: plt.Axes, mask: np.ndarray, grid: Grid, **kw: Any) -> None:
+    """Estimated boundary, the contour of the estimated solid ``mask``."""
+    m = np.asarray(mask, dtype=float)
     if 0 < m.sum() < m.size:
         ax.contour(grid.axes[0], grid.axes[1], m.T, levels=[0.5], colors=EST, linewidths=kw.pop("lw", 1.5), **kw)
 

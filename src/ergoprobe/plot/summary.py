@@ -60,7 +60,7 @@ def plot_summary(result: RunResult, path: str | Path | None = None, times: tuple
         j = snapshot_index(a["snap_t"], ti)
         im = draw_posterior(ax, a["snap_P"][j], tg)
         draw_true(ax, scene)
-        draw_estimate(ax, a["snap_P"][j], tg)
+        draw_estimate(ax, a["snap_mask"][j], tg)
         sel = (t >= prev) & (t <= ti)
         draw_traj(ax, pos[sel])
         style_axes(ax, scene, f"t = {ti:g} s")

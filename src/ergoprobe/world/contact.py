@@ -46,11 +46,20 @@ class ContactModel:
     walls
         Clamp the probe to the workspace box (a robot's reachable box). With ``False`` only
         the controller's barrier keeps it inside.
+    restitution
+        Coefficient of restitution ``e`` of object contacts: the normal velocity ``v_n < 0``
+        becomes ``-e v_n``. ``0`` is a plastic contact (the probe rests on the surface while
+        pushed), ``1`` an elastic bounce.
     bisection_steps
         Iterations locating the crossing; 40 halve a 0.01 step to ~1e-14.
     """
 
-    def __init__(self, scene: Scene, walls: bool = True, bisection_steps: int = 40):
+    def __init__(self, scene: Scene, walls: bool = True, restitution: float = 0.0, bisection_steps: int = 40):
+        if not 0.0 <= restitution <= 1.0:
+            from ergoprobe.errors import ConfigError
+
+            raise ConfigError(f"must be in [0, 1], got {restitution}", key="restitution")
+        self.restitution = restitution
         self.scene = scene
         self.walls = walls
         self.bisection_steps = bisection_steps
@@ -105,19 +114,22 @@ class ContactModel:
                 hi = mid
         p_c = p_old + lo * d
         n = self.normal(p_c)
-        # slide the rest of the step along the tangent plane, then back onto the surface
+        # slide the rest of the step along the tangent plane, then back onto the surface (the
+        # probe was pushing into it, so it ends on it, not floating just off a convex face)
         rest = (1.0 - lo) * d
         p_s = p_c + rest - np.dot(rest, n) * n
-        for _ in range(3):
+        for _ in range(4):
             ph = self.phi(p_s)
-            if ph >= 0.0:
+            if 0.0 <= ph <= 1e-12:
                 break
             p_s = p_s - ph * self.normal(p_s)
         if self.walls:
             p_s = np.clip(p_s, self._lo, self._hi)
         p_out = p_s if self.phi(p_s) >= 0.0 else p_c
-        # remove the inward normal velocity
+        if self.restitution > 0.0:
+            p_out = p_c  # a bouncing contact ends at the impact point
+        # remove (or reflect, with restitution) the inward normal velocity
         vn = float(np.dot(v, n))
         if vn < 0.0:
-            v = v - vn * n
+            v = v - (1.0 + self.restitution) * vn * n
         return ContactResult(p_out, v, True, wall)

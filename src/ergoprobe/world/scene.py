@@ -73,8 +73,7 @@ class Scene:
             bb = obj.bbox()
             if np.any(bb[:, 0] < self.bounds[:, 0] - tol) or np.any(bb[:, 1] > self.bounds[:, 1] + tol):
                 raise ConfigError(
-                    f"object extends outside the bounds {self.bounds.tolist()} (its box is "
-                    f"{np.round(bb, 4).tolist()})",
+                    f"object extends outside the bounds {self.bounds.tolist()} (its box is {np.round(bb, 4).tolist()})",
                     source=src,
                     key=f"objects[{j}]",
                 )
@@ -82,11 +81,15 @@ class Scene:
         if s.shape != (self.dim,) or not np.all(np.isfinite(s)):
             raise ConfigError(f"must be {self.dim} finite numbers, got {s.tolist()}", source=src, key="start")
         if np.any(s < self.bounds[:, 0]) or np.any(s > self.bounds[:, 1]):
-            raise ConfigError(f"start {s.tolist()} is outside the bounds {self.bounds.tolist()}", source=src, key="start")
+            raise ConfigError(
+                f"start {s.tolist()} is outside the bounds {self.bounds.tolist()}", source=src, key="start"
+            )
         d = self.sdf(s[None])[0]
         if d <= 0:
             j = int(self.object_index(s[None])[0])
-            raise ConfigError(f"start {s.tolist()} is inside object {j} ({self.objects[j].type_name})", source=src, key="start")
+            raise ConfigError(
+                f"start {s.tolist()} is inside object {j} ({self.objects[j].type_name})", source=src, key="start"
+            )
 
     def sdf(self, x: Points) -> Array:
         """Union boundary function ``phi(x) = min_j phi_j(x)``, ``(m,)`` for ``(m, n)``."""
@@ -144,18 +147,44 @@ def _sine(m: int = 200) -> Array:
 def _builtins() -> dict[str, Scene]:
     B2 = _unit(2)
     s = {}
-    s["square"] = Scene(B2, (Box(np.array([0.5, 0.5]), np.array([0.3, 0.3])),), np.array([0.1, 0.1]),
-                        "square", "Fig. 1: a 0.3 x 0.3 square at the centre")
-    s["circle"] = Scene(B2, (Circle(np.array([0.5, 0.5]), 0.15),), np.array([0.1, 0.1]),
-                        "circle", "Baxter table: a disc of radius 0.15")
-    s["triangle"] = Scene(B2, (Polygon(_regular((0.5, 0.47), 0.2, 3, np.pi / 2)),), np.array([0.1, 0.1]),
-                          "triangle", "Baxter table: an equilateral triangle, circumradius 0.2")
-    s["diamond"] = Scene(B2, (Polygon(np.array([[0.5, 0.27], [0.66, 0.5], [0.5, 0.73], [0.34, 0.5]])),),
-                         np.array([0.1, 0.1]), "diamond", "Fig. diffShapes: a rhombus, diagonals 0.32 x 0.46")
-    s["clover"] = Scene(B2, (Polygon(_clover((0.5, 0.5), 0.2)),), np.array([0.1, 0.1]),
-                        "clover", "Fig. diffShapes: a four-leaf clover, outer radius 0.2")
-    s["sine"] = Scene(B2, (Polygon(_sine()),), np.array([0.5, 0.9]),
-                      "sine", "Fig. sine: the surface y = 0.3 + 0.1 sin(3 pi x) across the workspace")
+    s["square"] = Scene(
+        B2,
+        (Box(np.array([0.5, 0.5]), np.array([0.3, 0.3])),),
+        np.array([0.1, 0.1]),
+        "square",
+        "Fig. 1: a 0.3 x 0.3 square at the centre",
+    )
+    s["circle"] = Scene(
+        B2, (Circle(np.array([0.5, 0.5]), 0.15),), np.array([0.1, 0.1]), "circle", "Baxter table: a disc of radius 0.15"
+    )
+    s["triangle"] = Scene(
+        B2,
+        (Polygon(_regular((0.5, 0.47), 0.2, 3, np.pi / 2)),),
+        np.array([0.1, 0.1]),
+        "triangle",
+        "Baxter table: an equilateral triangle, circumradius 0.2",
+    )
+    s["diamond"] = Scene(
+        B2,
+        (Polygon(np.array([[0.5, 0.27], [0.66, 0.5], [0.5, 0.73], [0.34, 0.5]])),),
+        np.array([0.1, 0.1]),
+        "diamond",
+        "Fig. diffShapes: a rhombus, diagonals 0.32 x 0.46",
+    )
+    s["clover"] = Scene(
+        B2,
+        (Polygon(_clover((0.5, 0.5), 0.2)),),
+        np.array([0.1, 0.1]),
+        "clover",
+        "Fig. diffShapes: a four-leaf clover, outer radius 0.2",
+    )
+    s["sine"] = Scene(
+        B2,
+        (Polygon(_sine()),),
+        np.array([0.5, 0.9]),
+        "sine",
+        "Fig. sine: the surface y = 0.3 + 0.1 sin(3 pi x) across the workspace",
+    )
     s["multi"] = Scene(
         B2,
         (
@@ -167,8 +196,13 @@ def _builtins() -> dict[str, Scene]:
         "multi",
         "Fig. mult_obj: a disc, a rotated square and a triangle",
     )
-    s["torus"] = Scene(_unit(3), (Torus(np.array([0.5, 0.5, 0.5]), 0.25, 0.1),), np.array([0.1, 0.1, 0.1]),
-                       "torus", "Fig. torus: ring radius 0.25, tube radius 0.1 (3D)")
+    s["torus"] = Scene(
+        _unit(3),
+        (Torus(np.array([0.5, 0.5, 0.5]), 0.25, 0.1),),
+        np.array([0.1, 0.1, 0.1]),
+        "torus",
+        "Fig. torus: ring radius 0.25, tube radius 0.1 (3D)",
+    )
     for name, sc in s.items():
         object.__setattr__(sc, "source", f"built-in scene '{name}'")
     return s
@@ -191,7 +225,9 @@ def _read_mapping(path: Path) -> Mapping[str, Any]:
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise ConfigError(f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}", source=src) from None
+            raise ConfigError(
+                f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}", source=src
+            ) from None
     else:
         import yaml
 

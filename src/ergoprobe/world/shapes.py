@@ -266,7 +266,9 @@ def _is_simple(v: Array) -> bool:
     a, b = v, np.roll(v, -1, axis=0)
 
     def orient(p: Array, q: Array, r: Array) -> Array:
-        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+        return np.sign(
+            (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+        )
 
     i, j = np.triu_indices(V, k=2)
     keep = ~((i == 0) & (j == V - 1))
@@ -282,8 +284,18 @@ _Builder = Callable[[Mapping[str, Any], int, str], Shape]
 
 #: type -> (dims allowed, required keys, optional keys, builder)
 SHAPE_TYPES: dict[str, tuple[tuple[int, ...], tuple[str, ...], tuple[str, ...], _Builder]] = {
-    "circle": ((2,), ("center", "radius"), (), lambda s, n, w: Circle(_vec(s, "center", n, w), _num(s, "radius", w, True))),
-    "sphere": ((3,), ("center", "radius"), (), lambda s, n, w: Sphere(_vec(s, "center", n, w), _num(s, "radius", w, True))),
+    "circle": (
+        (2,),
+        ("center", "radius"),
+        (),
+        lambda s, n, w: Circle(_vec(s, "center", n, w), _num(s, "radius", w, True)),
+    ),
+    "sphere": (
+        (3,),
+        ("center", "radius"),
+        (),
+        lambda s, n, w: Sphere(_vec(s, "center", n, w), _num(s, "radius", w, True)),
+    ),
     "box": (
         (2, 3),
         ("center", "size"),

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Set up a virtual environment with the test extras (first time only), lint, and run the
+# whole test suite. Fails when no test ran.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+if [ ! -x .venv/bin/pytest ] || [ ! -x .venv/bin/ruff ]; then
+  "$PY" -m venv .venv
+  .venv/bin/python -m pip install --quiet --upgrade pip
+  .venv/bin/python -m pip install --quiet -e ".[test]"
+fi
+.venv/bin/ruff check src tests benchmarks
+set +e
+.venv/bin/python -m pytest -q "$@"
+rc=$?
+set -e
+if [ "$rc" -eq 5 ]; then
+  echo "error: no tests were collected" >&2
+  exit 1
+fi
+exit "$rc"

@@ -1,0 +1,193 @@
+"""The ``ergoprobe`` command line: a thin layer over :mod:`ergoprobe.sim` and the experiments.
+
+Bad input (unknown scene, bad scene file, bad option values) prints one line naming the
+file, the key and what is allowed, and exits with status 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from ergoprobe import __version__
+from ergoprobe.errors import ConfigError
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not v > 0 or v != v:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return v
+
+
+def _probability(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not 0.0 <= v < 0.5:
+        raise argparse.ArgumentTypeError(f"must be in [0, 0.5), got {text}")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return v
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, status 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="ergoprobe", description="Active tactile shape estimation with ergodic control.")
+    p.add_argument("--version", action="version", version=f"ergoprobe {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("run", help="run the closed loop on one scene and write figures and metrics")
+    r.add_argument("scene", nargs="?", default="square", help="built-in scene name or a .yaml/.yml/.json scene file")
+    r.add_argument("--duration", type=_positive_float, default=None, help="simulated seconds (default 30)")
+    r.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the run's generator (default 0)")
+    r.add_argument("--out", type=Path, default=None, help="run directory (default runs/<scene>-<seed>)")
+    r.add_argument("--controller", default=None, help="controller (default esac)")
+    r.add_argument("--estimator", default=None, help="estimator: svm (fast, default) or svm-paper")
+    r.add_argument("--noise", type=_probability, default=None, help="sensor flip probability (default 0)")
+    r.add_argument("--config", type=Path, default=None, help="run configuration file (.toml/.yaml/.json)")
+    r.add_argument("--animate", action="store_true", help="also write an animated GIF of the run")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    sub.add_parser("scenes", help="list the built-in scenes")
+
+    pl = sub.add_parser("plot", help="redraw the figures of a saved run directory")
+    pl.add_argument("run_dir", type=Path)
+    pl.add_argument("--animate", action="store_true")
+    return p
+
+
+def _cmd_scenes() -> int:
+    from ergoprobe.world.scene import BUILTIN_SCENES
+
+    width = max(len(n) for n in BUILTIN_SCENES)
+    for name, sc in BUILTIN_SCENES.items():
+        print(
+            f"{name:<{width}}  {sc.dim}D  {len(sc.objects)} object{'s' if len(sc.objects) > 1 else ''}  {sc.description}"
+        )
+    return 0
+
+
+def _draw(run_dir: Path, animate: bool) -> list[Path]:
+    from ergoprobe.record import RunResult
+
+    res = RunResult.load(run_dir)
+    out = []
+    if res.config["scene"]["dim"] == 2:
+        from ergoprobe.plot.summary import plot_summary
+
+        plot_summary(res, run_dir / "summary.png")
+        out.append(run_dir / "summary.png")
+        if animate:
+            from ergoprobe.plot.animate import animate_run
+
+            animate_run(res, run_dir / "run.gif")
+            out.append(run_dir / "run.gif")
+    else:
+        from ergoprobe.plot.view3d import plot_summary_3d
+
+        out.extend(plot_summary_3d(res, run_dir))
+    return out
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from ergoprobe.config import RunConfig, load_config
+    from ergoprobe.sim import simulate
+    from ergoprobe.world.scene import load_scene
+
+    scene = load_scene(args.scene)
+    cfg = load_config(args.config) if args.config else RunConfig()
+    changes = {}
+    if args.duration is not None:
+        changes["duration"] = args.duration
+    if args.controller is not None:
+        changes["controller"] = args.controller
+    if args.estimator is not None:
+        changes["estimator"] = args.estimator
+    if args.noise is not None:
+        changes["noise"] = args.noise
+    if changes:
+        try:
+            cfg = cfg.replace(**changes)
+        except ConfigError as exc:
+            raise ConfigError(exc.message, source="argument", key=f"--{exc.key}" if exc.key else None) from None
+    out = args.out or Path("runs") / f"{Path(scene.name).stem}-{args.seed}"
+
+    bar = None
+    progress = None
+    if (not args.quiet and sys.stderr.isatty()) or (not args.quiet and cfg.duration >= 5):
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=cfg.steps,
+            unit="step",
+            desc=f"{scene.name} {cfg.duration:g}s",
+            leave=False,
+            disable=args.quiet,
+            mininterval=0.5,
+        )
+
+        def progress(k: int, steps: int) -> None:
+            bar.n = k
+            bar.refresh()
+
+    result = simulate(scene, cfg, seed=args.seed, progress=progress)
+    if bar is not None:
+        bar.close()
+    result.save(out)
+    files = _draw(out, args.animate)
+    m = result.metrics
+    det = sum(d is not None for d in m["detection_times"])
+    print(
+        f"{scene.name} seed {args.seed}: IoU {m['iou']:.3f}  area error {100 * m['area_error']:.1f} %  "
+        f"Hausdorff {m['hausdorff']:.3f}  detected {det}/{m['n_objects']}  contacts {m['n_contacts']}/{m['n_samples']}  "
+        f"outside {m['fraction_outside_domain']:.3f}  wall {m['wall_time_s']:.1f} s  -> {out}"
+    )
+    for f in files:
+        print(f"  wrote {f}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ergoprobe`` console script."""
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "scenes":
+            return _cmd_scenes()
+        if args.command == "run":
+            return _cmd_run(args)
+        if args.command == "plot":
+            if not (args.run_dir / "result.npz").exists():
+                raise ConfigError("not a run directory (no result.npz)", source=str(args.run_dir))
+            for f in _draw(args.run_dir, args.animate):
+                print(f"wrote {f}")
+            return 0
+    except ConfigError as exc:
+        print(f"ergoprobe: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ergoprobe: interrupted", file=sys.stderr)
+        return 130
+    return 0  # pragma: no cover
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,102 @@
+"""End-to-end closed-loop runs: determinism, invariants and estimation quality."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ergoprobe as ep
+from ergoprobe.world.scene import scene_from_dict
+
+
+@pytest.fixture(scope="module")
+def square_run():
+    return ep.simulate(ep.load_scene("square"), ep.RunConfig(duration=30.0), seed=0)
+
+
+def test_default_square_estimates_the_shape(square_run):
+    m = square_run.metrics
+    assert m["iou"] >= 0.9
+    assert m["area_error"] <= 0.05
+    assert m["fraction_outside_domain"] == 0.0
+    assert m["all_detected"]
+    assert m["n_samples"] == 3000
+
+
+def test_gamma_drops_after_first_contact(square_run):
+    a = square_run.arrays
+    first = square_run.metrics["first_contact_s"]
+    before = a["snap_gamma"][a["snap_t"] <= first]
+    late = a["snap_gamma"][a["snap_t"] >= 20.0]
+    assert late.max() < 0.5 * before.max()
+
+
+def test_probe_never_inside_an_object(square_run):
+    scene = ep.load_scene("square")
+    phi = scene.sdf(square_run.arrays["x"][:, :2])
+    assert phi.min() >= -1e-9
+
+
+def test_same_seed_same_arrays():
+    scene = ep.load_scene("circle")
+    cfg = ep.RunConfig(duration=3.0, noise=0.05)
+    a = ep.simulate(scene, cfg, seed=3).arrays
+    b = ep.simulate(scene, cfg, seed=3).arrays
+    c = ep.simulate(scene, cfg, seed=4).arrays
+    for key in ("x", "u", "y", "contact", "sample_pos", "snap_P", "est_P"):
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    assert not np.array_equal(a["y"], c["y"])
+
+
+def test_saved_result_round_trips(tmp_path):
+    r = ep.simulate(ep.load_scene("triangle"), ep.RunConfig(duration=2.0), seed=0)
+    r.save(tmp_path / "run")
+    back = ep.RunResult.load(tmp_path / "run")
+    for key, val in r.arrays.items():
+        np.testing.assert_array_equal(val, back.arrays[key])
+    assert back.metrics["n_samples"] == r.metrics["n_samples"]
+    assert back.config["scene"]["name"] == "triangle"
+    assert not list((tmp_path / "run").glob(".*tmp"))
+
+
+def test_polygon_scene_file_estimates(tmp_path):
+    # an arbitrary, concave polygon given in a scene file
+    data = {
+        "name": "ell",
+        "dim": 2,
+        "bounds": [[0, 1], [0, 1]],
+        "start": [0.1, 0.9],
+        "objects": [
+            {
+                "type": "polygon",
+                "vertices": [[0.35, 0.3], [0.7, 0.3], [0.7, 0.45], [0.5, 0.45], [0.5, 0.7], [0.35, 0.7]],
+            }
+        ],
+    }
+    scene = scene_from_dict(data, "ell.yaml")
+    r = ep.simulate(scene, ep.RunConfig(duration=30.0), seed=0)
+    assert r.metrics["iou"] >= 0.75
+    assert r.metrics["fraction_outside_domain"] == 0.0
+
+
+def test_metrics_keys(square_run):
+    keys = {
+        "iou",
+        "area_error",
+        "gamma",
+        "hausdorff",
+        "mean_boundary_distance",
+        "detection_times",
+        "all_detected",
+        "n_objects",
+        "fraction_outside_domain",
+        "n_samples",
+        "n_contacts",
+        "sim_time_s",
+        "wall_time_s",
+        "ergodic_metric_final",
+        "estimator_update_ms_median",
+        "control_step_ms_median",
+    }
+    assert keys <= set(square_run.metrics)
+    assert len(square_run.metrics["detection_times"]) == 1
