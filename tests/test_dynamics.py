@@ -37,9 +37,9 @@ def test_double_integrator_step_equals_van_loan(n):
     ref = LinearDynamics(dyn.F, dyn.G, n_pos=n)  # generic Van Loan stepping
     for dt in (0.01, 0.037, 0.5):
         Ad, Bd = dyn.discretize(dt)
-        I = np.eye(n)
-        np.testing.assert_allclose(Ad, np.block([[I, dt * I], [0 * I, I]]), atol=1e-12)
-        np.testing.assert_allclose(Bd, np.vstack([0.5 * dt * dt * I, dt * I]), atol=1e-12)
+        eye = np.eye(n)
+        np.testing.assert_allclose(Ad, np.block([[eye, dt * eye], [0 * eye, eye]]), atol=1e-12)
+        np.testing.assert_allclose(Bd, np.vstack([0.5 * dt * dt * eye, dt * eye]), atol=1e-12)
         x = rng.normal(size=2 * n)
         y = x.copy()
         for _ in range(200):

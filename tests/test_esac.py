@@ -185,15 +185,18 @@ def test_mode_insertion_gradient_inside_horizon_sac():
 def test_u_star_saturates():
     basis, _, _, phi_k, mem = make_problem(B2, 10, seed=8)
     dyn = DoubleIntegrator(2)
+    x0 = initial_state(B2, [0.5, 0.45], [0.0, 0.0])
+    uf = ESAC(dyn, basis, ESACConfig(u_max=1e12)).plan(x0, mem, phi_k).u_star
     for u_max in (0.5, 4.0):
-        esac = ESAC(dyn, basis, ESACConfig(u_max=u_max))
-        free = ESAC(dyn, basis, ESACConfig(u_max=1e12))
-        x0 = initial_state(B2, [0.5, 0.45], [0.0, 0.0])
-        u = esac.plan(x0, mem, phi_k).u_star
-        uf = free.plan(x0, mem, phi_k).u_star
+        assert np.linalg.norm(uf) > u_max  # the paper's alpha_d = -555 saturates
+        # box: clip each component
+        u = ESAC(dyn, basis, ESACConfig(u_max=u_max, saturation="box")).plan(x0, mem, phi_k).u_star
         assert np.all(np.abs(u) <= u_max + 1e-15)
-        assert np.abs(uf).max() > u_max  # the paper's alpha_d = -555 saturates
         np.testing.assert_allclose(u, np.clip(uf, -u_max, u_max), atol=1e-12)
+        # norm (default): same direction, length u_max
+        u = ESAC(dyn, basis, ESACConfig(u_max=u_max)).plan(x0, mem, phi_k).u_star
+        np.testing.assert_allclose(np.linalg.norm(u), u_max, rtol=1e-12)
+        np.testing.assert_allclose(u, uf * u_max / np.linalg.norm(uf), atol=1e-12)
 
 
 @pytest.mark.parametrize("R", [0.01, (0.01, 0.05)])

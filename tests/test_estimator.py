@@ -15,8 +15,7 @@ from ergoprobe.metrics import iou
 def samples():
     # the samples of a real closed-loop run on the square
     r = ep.simulate(ep.load_scene("square"), ep.RunConfig(duration=20.0), seed=0)
-    y = r.arrays["y"]
-    return r.arrays["sample_pos"][y >= 0], y[y >= 0]
+    return r.arrays["train_X"], r.arrays["train_y"]
 
 
 def test_cell_store_means_and_counts():

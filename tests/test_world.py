@@ -381,7 +381,7 @@ def test_steps_into_objects_never_penetrate(name):
                 break
         else:
             continue
-        p, v = p0, np.zeros(sc.dim)
+        p = p0
         # keep pushing towards (and past) the target: the probe rests on the surface
         for _ in range(4):
             step = (tgt - p) * rng.uniform(1.0, 1.5)
@@ -394,16 +394,10 @@ def test_steps_into_objects_never_penetrate(name):
                 n_contact += 1
                 # a plastic contact only removes velocity (the normal part): it never adds speed
                 assert np.linalg.norm(res.v) <= np.linalg.norm(v_new) * (1 + 1e-12)
-            p, v = res.p, res.v
+            p = res.p
     assert n_contact >= 60
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="ContactModel.resolve only tests the end point of a step (phi(p_new) >= 0): a step whose two ends "
-    "are outside but whose middle crosses an object (here a 0.021-long step across a corner of the 'square' "
-    "box) passes through it with no contact",
-)
 def test_step_across_a_corner_is_stopped():
     sc = BUILTIN_SCENES["square"]  # corner at (0.35, 0.35)
     cm = ContactModel(sc)

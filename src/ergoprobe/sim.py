@@ -144,6 +144,8 @@ def simulate(
     snap_t, snap_P, snap_mask, snap_gamma, snap_iou, snap_erg = [], [], [], [], [], []
     new_X: list[np.ndarray] = []
     new_y: list[int] = []
+    fed_X: list[np.ndarray] = []  # everything the estimator received, blocked-motion samples included
+    fed_y: list[np.ndarray] = []
     detection = [None] * len(scene.objects)
     in_contact = False
     hit_obj = -1
@@ -171,7 +173,10 @@ def simulate(
 
         if k % config.estimator_every == 0 and new_X:
             t_e = time.perf_counter()
-            comp.estimator.partial_fit(np.array(new_X), np.array(new_y))
+            batch_X, batch_y = np.array(new_X), np.array(new_y, dtype=np.int8)
+            comp.estimator.partial_fit(batch_X, batch_y)
+            fed_X.append(batch_X)
+            fed_y.append(batch_y)
             new_X, new_y = [], []
             if comp.estimator.fitted_:
                 proba = comp.estimator.grid_proba(tg)
@@ -230,6 +235,8 @@ def simulate(
         "snap_iou": np.array(snap_iou),
         "ergodic": np.array(snap_erg),
         "est_ms": np.array(est_ms),
+        "train_X": np.concatenate(fed_X) if fed_X else np.empty((0, n)),
+        "train_y": np.concatenate(fed_y) if fed_y else np.empty(0, dtype=np.int8),
         "ctrl_ms": ctrl_ms,
     }
     eg = comp.eval_grid

@@ -48,7 +48,10 @@ class ESACConfig:
     alpha_d
         Desired sensitivity of the cost to the action (negative).
     u_max
-        Actuator limit, ``|u_i| <= u_max``.
+        Actuator limit.
+    saturation
+        ``"norm"`` scales ``u*`` into the ball ``|u| <= u_max`` (keeps the action's direction);
+        ``"box"`` clips each component to ``[-u_max, u_max]``.
     barrier_weight, barrier_margin
         Workspace barrier ``w sum_i relu(l_i + m - p_i)^2 + relu(p_i - u_i + m)^2``: the cosine
         basis mirrors at the walls, so without it nothing keeps the probe inside.
@@ -68,6 +71,7 @@ class ESACConfig:
     dt: float = 0.01
     alpha_d: float = -555.0
     u_max: float = 4.0
+    saturation: str = "norm"
     barrier_weight: float = 2.0e4
     barrier_margin: float = 0.03
     mode: str = "paper"
@@ -85,6 +89,8 @@ class ESACConfig:
             raise ConfigError(f"must be positive, got {self.u_max}", key="esac.u_max")
         if not self.q > 0:
             raise ConfigError(f"must be positive, got {self.q}", key="esac.q")
+        if self.saturation not in ("norm", "box"):
+            raise ConfigError(f"unknown saturation {self.saturation!r}; allowed: norm, box", key="esac.saturation")
         if self.mode not in ("paper", "sac"):
             raise ConfigError(f"unknown mode {self.mode!r}; allowed: paper, sac", key="esac.mode")
         if np.any(np.asarray(self.R, dtype=float) <= 0):
@@ -122,6 +128,14 @@ class Plan:
     tau_index: int = 0
     duration: float = 0.0
     extras: dict = field(default_factory=dict)
+
+
+def saturate(u: Vector, u_max: float, kind: str = "norm") -> Vector:
+    """Actuator limits: scale into ``|u| <= u_max`` (``"norm"``) or clip per axis (``"box"``)."""
+    if kind == "box":
+        return np.clip(u, -u_max, u_max)
+    norm = float(np.linalg.norm(u))
+    return u * (u_max / norm) if norm > u_max else u
 
 
 class ESAC:
@@ -266,7 +280,7 @@ class ESAC:
         hr = h.T @ rho
         Lam = np.outer(hr, hr)
         u = np.linalg.solve(Lam + self.R.T, Lam @ self.u0 + hr * self.config.alpha_d)
-        return np.clip(u, -self.config.u_max, self.config.u_max)
+        return saturate(u, self.config.u_max, self.config.saturation)
 
     def plan(self, x: Vector, memory: ErgodicMemory, phi_k: Coeffs) -> Plan:
         """Prediction, adjoint and action at state ``x`` (Algorithm 1, lines 2-3)."""

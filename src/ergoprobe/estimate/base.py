@@ -26,8 +26,6 @@ class Estimator(Protocol):
     ----------
     fitted_ : bool
         True once both classes were seen and a boundary was fitted.
-    level_ : float
-        The level of ``phi_hat`` whose set is the estimated solid (see :func:`contact_level`).
     """
 
     fitted_: bool
@@ -93,23 +91,6 @@ def normalize_density(values: GridValues, grid: Grid) -> GridValues:
     return v / mass
 
 
-def contact_level(decision_at_contacts: Array, weights: Array | None = None) -> float:
-    """The level of ``phi_hat`` through the contact samples: their weighted median.
-
-    Contacts are recorded *on* the surface (the probe cannot enter), so the estimated
-    surface should pass through them. The SVM's own zero level lies midway between the
-    contact points and the nearest free samples, outside the object, which overestimates
-    the area; the median level removes that bias. Returns 0 when there are no contacts.
-    """
-    f = np.asarray(decision_at_contacts, dtype=float)
-    if f.size == 0:
-        return 0.0
-    w = np.ones_like(f) if weights is None else np.asarray(weights, dtype=float)
-    order = np.argsort(f)
-    cw = np.cumsum(w[order])
-    return float(f[order][np.searchsorted(cw, 0.5 * cw[-1])])
-
-
 def shape_mask(values: GridValues, level: float = 0.5, fill: bool = True) -> np.ndarray:
     """Estimated solid ``{x : values(x) >= level}`` on a grid, enclosed holes filled.
 
@@ -122,7 +103,7 @@ def shape_mask(values: GridValues, level: float = 0.5, fill: bool = True) -> np.
 
 
 def estimate_mask(estimator: Estimator, grid: Grid) -> np.ndarray:
-    """The estimator's solid on ``grid``: ``{phi_hat >= level_}``, holes filled; empty if unfitted."""
+    """The estimator's solid on ``grid``: ``{P(y=1|x) >= 0.5}``, holes filled; empty if unfitted."""
     if not estimator.fitted_:
         return np.zeros(grid.shape, dtype=bool)
-    return shape_mask(estimator.grid_decision(grid), getattr(estimator, "level_", 0.0))
+    return shape_mask(estimator.grid_proba(grid), 0.5)

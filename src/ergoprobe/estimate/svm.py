@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ergoprobe._types import Array, GridValues, Points
-from ergoprobe.estimate.base import check_samples, contact_level
+from ergoprobe.estimate.base import check_samples
 from ergoprobe.estimate.platt import platt_fit, platt_proba
 from ergoprobe.grid import Grid
 
@@ -138,11 +138,10 @@ class FastSVM:
         self.support_vectors_ = svc.support_vectors_
         self.dual_coef_ = svc.dual_coef_[0]
         self.intercept_ = float(svc.intercept_[0])
+        self.fitted_ = True
         f = self.decision_function(Xc)
         self._platt = platt_fit(f, yc, w, init=self._platt)
         self.A_, self.B_ = self._platt
-        self.level_ = contact_level(f[yc == 1], cnt[yc == 1])
-        self.fitted_ = True
         return self
 
     # -- evaluation ------------------------------------------------------------------------------

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ergoprobe._types import Array, GridValues, Points
-from ergoprobe.estimate.base import check_samples, contact_level
+from ergoprobe.estimate.base import check_samples
 from ergoprobe.grid import Grid
 
 
@@ -66,8 +66,6 @@ class PaperSVM:
             return self
         self.model_ = self._model().fit(self._X, self._y)
         self.fitted_ = True
-        pos = self._y == 1
-        self.level_ = contact_level(self.decision_function(self._X[pos]))
         return self
 
     def decision_function(self, X: Points) -> Array:

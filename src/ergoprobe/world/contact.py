@@ -52,9 +52,18 @@ class ContactModel:
         pushed), ``1`` an elastic bounce.
     bisection_steps
         Iterations locating the crossing; 40 halve a 0.01 step to ~1e-14.
+    march_points
+        Points at which a step is tested for a crossing before bisection.
     """
 
-    def __init__(self, scene: Scene, walls: bool = True, restitution: float = 0.0, bisection_steps: int = 40):
+    def __init__(
+        self,
+        scene: Scene,
+        walls: bool = True,
+        restitution: float = 0.0,
+        bisection_steps: int = 40,
+        march_points: int = 8,
+    ):
         if not 0.0 <= restitution <= 1.0:
             from ergoprobe.errors import ConfigError
 
@@ -63,6 +72,7 @@ class ContactModel:
         self.scene = scene
         self.walls = walls
         self.bisection_steps = bisection_steps
+        self.march_points = march_points
         self._lo = scene.bounds[:, 0]
         self._hi = scene.bounds[:, 1]
 
@@ -100,12 +110,16 @@ class ContactModel:
                 p = np.clip(p, self._lo, self._hi)
                 v[lo_hit] = np.maximum(v[lo_hit], 0.0)
                 v[hi_hit] = np.minimum(v[hi_hit], 0.0)
-        if self.phi(p) >= 0.0:
-            return ContactResult(p, v, False, wall)
-
-        # bisection for the crossing s* on p_old + s (p - p_old); keep the outside end
+        # march the segment (a step can cut an object's corner with both ends outside), then
+        # bisect on the first sub-interval that crosses phi = 0; keep the outside end
         d = p - p_old
-        lo, hi = 0.0, 1.0
+        s = np.linspace(0.0, 1.0, self.march_points + 1)[1:]
+        phis = self.scene.sdf(p_old[None] + s[:, None] * d[None])
+        inside = np.nonzero(phis < 0.0)[0]
+        if inside.size == 0:
+            return ContactResult(p, v, False, wall)
+        i = int(inside[0])
+        lo, hi = (0.0 if i == 0 else float(s[i - 1])), float(s[i])
         for _ in range(self.bisection_steps):
             mid = 0.5 * (lo + hi)
             if self.phi(p_old + mid * d) >= 0.0:
