@@ -80,9 +80,8 @@ def _cmd_scenes() -> int:
 
     width = max(len(n) for n in BUILTIN_SCENES)
     for name, sc in BUILTIN_SCENES.items():
-        print(
-            f"{name:<{width}}  {sc.dim}D  {len(sc.objects)} object{'s' if len(sc.objects) > 1 else ''}  {sc.description}"
-        )
+        plural = "s" if len(sc.objects) > 1 else ""
+        print(f"{name:<{width}}  {sc.dim}D  {len(sc.objects)} object{plural}  {sc.description}")
     return 0
 
 
@@ -102,9 +101,7 @@ def _draw(run_dir: Path, animate: bool) -> list[Path]:
             animate_run(res, run_dir / "run.gif")
             out.append(run_dir / "run.gif")
     else:
-        from ergoprobe.plot.view3d import plot_summary_3d
-
-        out.extend(plot_summary_3d(res, run_dir))
+        print("  (3D runs are saved with their metrics; 3D figures are not drawn yet)")
     return out
 
 
@@ -158,7 +155,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     det = sum(d is not None for d in m["detection_times"])
     print(
         f"{scene.name} seed {args.seed}: IoU {m['iou']:.3f}  area error {100 * m['area_error']:.1f} %  "
-        f"Hausdorff {m['hausdorff']:.3f}  detected {det}/{m['n_objects']}  contacts {m['n_contacts']}/{m['n_samples']}  "
+        f"Hausdorff {m['hausdorff']:.3f}  detected {det}/{m['n_objects']}  "
+        f"contacts {m['n_contacts']}/{m['n_samples']}  "
         f"outside {m['fraction_outside_domain']:.3f}  wall {m['wall_time_s']:.1f} s  -> {out}"
     )
     for f in files:

@@ -8,6 +8,7 @@ Depends on numpy.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -18,23 +19,23 @@ from ergoprobe._types import Array, Points
 from ergoprobe.errors import ConfigError
 
 
-class Shape:
+class Shape(ABC):
     """Base class: a solid object given by its signed distance function."""
 
     dim: int = 2
     type_name: str = "shape"
 
+    @abstractmethod
     def sdf(self, x: Points) -> Array:
         """Signed distance ``phi(x)``, ``(m,)`` for ``(m, n)`` points (negative inside)."""
-        raise NotImplementedError  # pragma: no cover - abstract
 
+    @abstractmethod
     def bbox(self) -> Array:
         """``(n, 2)`` axis-aligned bounding box."""
-        raise NotImplementedError  # pragma: no cover - abstract
 
+    @abstractmethod
     def spec(self) -> dict[str, Any]:
         """The scene-file entry that rebuilds this shape."""
-        raise NotImplementedError  # pragma: no cover - abstract
 
 
 def _rot2(angle_deg: float) -> Array:
