@@ -1,7 +1,7 @@
 """Shared drawing helpers: posterior heatmaps, true and estimated boundaries, trajectories.
 
 Colours follow the paper: posterior in a blue-to-red map, trajectory magenta, true shape
-green, estimate black. Depends on matplotlib.
+green, estimate white (black is lost on the red interior). Depends on matplotlib.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from ergoprobe.world.scene import Scene, scene_from_dict
 CMAP = "jet"
 TRAJ = "magenta"
 TRUE = "limegreen"
-EST = "black"
+EST = "white"
 
 
 def scene_of(config: dict[str, Any]) -> Scene:

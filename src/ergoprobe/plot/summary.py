@@ -10,6 +10,9 @@ import numpy as np
 
 from ergoprobe.grid import Grid
 from ergoprobe.plot.common import (
+    EST,
+    TRAJ,
+    TRUE,
     draw_estimate,
     draw_posterior,
     draw_traj,
@@ -68,7 +71,16 @@ def plot_summary(result: RunResult, path: str | Path | None = None, times: tuple
             ax.set_ylabel("")
         prev = ti
     if im is not None:
-        fig.colorbar(im, ax=fig.axes[: len(ts)], shrink=0.8, label="P(contact | x)")
+        fig.colorbar(im, ax=fig.axes[: len(ts)], shrink=0.8, pad=0.01, label="P(contact | x)")
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D([], [], color=TRUE, lw=2, label="true shape"),
+        Line2D([], [], color=EST, lw=1.5, label="estimate"),
+        Line2D([], [], color=TRAJ, lw=1, marker="s", mec="k", ms=5, label="trajectory (start of window)"),
+        Line2D([], [], color=TRAJ, lw=0, marker="o", mec="k", ms=5, label="probe at snapshot"),
+    ]
+    fig.axes[0].legend(handles=handles, loc="upper left", fontsize=6.5, framealpha=0.85)
     ax = fig.add_subplot(gs[1, :])
     ax.plot(a["snap_t"], a["snap_gamma"], color="k", lw=1.5, label=r"$\Gamma(t)$")
     ax.set_xlabel("time [s]")
@@ -83,7 +95,7 @@ def plot_summary(result: RunResult, path: str | Path | None = None, times: tuple
     ax2.set_ylabel("IoU", color="tab:blue")
     ax2.set_ylim(0, 1)
     lines = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
-    ax.legend(lines, [ln.get_label() for ln in lines], loc="upper right", fontsize=8)
+    ax.legend(lines, [ln.get_label() for ln in lines], loc="center right", fontsize=8)
     fig.suptitle(
         f"{scene.name}: IoU {m.get('iou', np.nan):.3f}, area error {100 * m.get('area_error', np.nan):.1f} %, "
         f"{m.get('n_contacts', 0)} contacts in {m.get('n_samples', 0)} samples",
