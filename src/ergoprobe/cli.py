@@ -15,21 +15,22 @@ from ergoprobe import __version__
 from ergoprobe.errors import ConfigError
 
 
-def _positive_float(text: str) -> float:
+def _number(text: str) -> float:
     try:
-        v = float(text)
+        return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not v > 0 or v != v:
+
+
+def _positive_float(text: str) -> float:
+    v = _number(text)
+    if not v > 0:
         raise argparse.ArgumentTypeError(f"must be positive, got {text}")
     return v
 
 
 def _probability(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    v = _number(text)
     if not 0.0 <= v < 0.5:
         raise argparse.ArgumentTypeError(f"must be in [0, 0.5), got {text}")
     return v
