@@ -24,7 +24,7 @@ from ergoprobe.control.esac import ESAC
 from ergoprobe.dynamics import DoubleIntegrator
 from ergoprobe.ergodic import ErgodicMemory
 from ergoprobe.estimate import make_estimator, normalize_density
-from ergoprobe.estimate.base import Estimator, estimate_mask
+from ergoprobe.estimate.base import Estimator, estimate_mask, shape_mask
 from ergoprobe.estimate.target import posterior_target
 from ergoprobe.grid import Grid
 from ergoprobe.metrics import coverage, fraction_outside, per_object_metrics, shape_metrics
@@ -180,7 +180,7 @@ def simulate(
             new_X, new_y = [], []
             if comp.estimator.fitted_:
                 proba = comp.estimator.grid_proba(tg)
-                solid = estimate_mask(comp.estimator, tg)
+                solid = shape_mask(proba, 0.5)  # the same solid as estimate_mask, without a second evaluation
                 target = posterior_target(comp.estimator.target(tg), solid, tg, config.target)
             else:
                 proba, target = None, uniform
