@@ -128,6 +128,8 @@ def simulate(
     uniform = normalize_density(np.ones(tg.shape), tg)
     target = uniform
     proba: GridValues | None = None
+    empty_solid = np.zeros(tg.shape, dtype=bool)
+    solid = empty_solid
     phi_k = basis.coefficients(target, tg)
     true_tg = (scene.sdf(tg.points) <= 0).reshape(tg.shape)
 
@@ -179,17 +181,18 @@ def simulate(
             fed_y.append(batch_y)
             new_X, new_y = [], []
             if comp.estimator.fitted_:
+                # one grid evaluation per update: the solid and the target reuse the posterior
                 proba = comp.estimator.grid_proba(tg)
-                solid = shape_mask(proba, 0.5)  # the same solid as estimate_mask, without a second evaluation
-                target = posterior_target(comp.estimator.target(tg), solid, tg, config.target)
+                solid = shape_mask(proba, 0.5)
+                target = posterior_target(comp.estimator.target(tg, proba), solid, tg, config.target)
             else:
-                proba, target = None, uniform
+                proba, solid, target = None, empty_solid, uniform
             phi_k = basis.coefficients(target, tg)
             est_ms.append((time.perf_counter() - t_e) * 1e3)
 
         if k % snap_every == 0 or k == steps - 1:
             P = proba if proba is not None else np.zeros(tg.shape)
-            mask = estimate_mask(comp.estimator, tg)
+            mask = solid  # the estimate changes only at updates
             g, i = _snapshot_metrics(mask, true_tg, tg)
             snap_t.append(t)
             snap_P.append(P.astype(np.float32))

@@ -54,8 +54,12 @@ class Estimator(Protocol):
         """``P(y = 1 | x)`` at the grid's cell centres, ``grid.shape``."""
         ...
 
-    def target(self, grid: Grid) -> GridValues:
-        """Unnormalised target density on ``grid`` (the posterior for the SVM)."""
+    def target(self, grid: Grid, proba: GridValues | None = None) -> GridValues:
+        """Unnormalised target density on ``grid`` (the posterior for the SVM).
+
+        ``proba`` is this estimator's ``grid_proba(grid)`` when the caller already has it,
+        so that an estimator whose target is the posterior does not evaluate it twice.
+        """
         ...
 
 

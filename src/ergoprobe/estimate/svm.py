@@ -181,6 +181,6 @@ class FastSVM:
             return np.full(grid.shape, getattr(self, "rate_", 0.5))
         return platt_proba(self.grid_decision(grid), self.A_, self.B_)
 
-    def target(self, grid: Grid) -> GridValues:
+    def target(self, grid: Grid, proba: GridValues | None = None) -> GridValues:
         """The posterior ``P(y=1|x)`` on the grid (paper section IV-B)."""
-        return self.grid_proba(grid)
+        return self.grid_proba(grid) if proba is None else proba

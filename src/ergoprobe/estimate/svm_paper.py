@@ -86,5 +86,6 @@ class PaperSVM:
     def grid_proba(self, grid: Grid) -> GridValues:
         return self.predict_proba(grid.points).reshape(grid.shape)
 
-    def target(self, grid: Grid) -> GridValues:
-        return self.grid_proba(grid)
+    def target(self, grid: Grid, proba: GridValues | None = None) -> GridValues:
+        """The posterior ``P(y=1|x)`` on the grid (paper section IV-B)."""
+        return self.grid_proba(grid) if proba is None else proba
