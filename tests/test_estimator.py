@@ -166,3 +166,38 @@ def test_box_restricted_fill_and_depth_equal_the_whole_grid():
     ref = P * np.exp(-((depth / 0.05) ** 2))
     np.testing.assert_allclose(posterior_target(P, m, g, cfg), ref / (ref.sum() * g.cell_volume), rtol=1e-12)
     assert shape_mask(np.zeros(g.shape), 0.5).sum() == 0
+
+
+def test_contact_level_is_the_weighted_median_of_the_posterior_at_contacts():
+    from ergoprobe.estimate import contact_level
+    from ergoprobe.estimate.base import LEVEL_RANGE
+
+    P = np.array([[0.2, 0.3], [0.4, 0.7]])
+    # counts 1, 1, 3, 0: the weighted median of (0.2, 0.3, 0.4 x3) is 0.4
+    assert contact_level(P, np.array([1, 1, 3, 0])) == pytest.approx(0.4)
+    # counts 1, 5, 1, 0: it is 0.3
+    assert contact_level(P, np.array([[1, 5], [1, 0]])) == pytest.approx(0.3)
+    # no contacts: the default; extremes are kept in the range
+    assert contact_level(P, np.zeros(4), default=0.5) == 0.5
+    assert contact_level(np.full((2, 2), 0.01), np.ones(4)) == LEVEL_RANGE[0]
+    assert contact_level(np.full((2, 2), 0.99), np.ones(4)) == LEVEL_RANGE[1]
+
+
+def test_balanced_weights_put_a_mixed_cell_on_the_boundary():
+    # one axis of cells: solid on the left, free on the right; the surface cell holds one
+    # contact and five "no contact" readings a hair outside it (a probe sliding along it)
+    bounds = np.array([[0.0, 1.0], [0.0, 0.1]])
+    xs = (np.arange(40) + 0.5) / 40
+    X = np.stack([xs, np.full(40, 0.05)], 1)
+    y = (xs < 0.5).astype(int)
+    surface = np.array([[0.5 + 0.0125, 0.05]])  # centre of cell 20
+    Xs = np.vstack([X, np.repeat(surface, 5, 0), surface])
+    ys = np.concatenate([y, np.zeros(5, int), [1]])
+    f = {}
+    for w in ("count", "balanced"):
+        est = FastSVM(bounds=bounds, sigma=0.05, cell=0.025, weight=w).fit(Xs, ys)
+        f[w] = float(est.decision_function(surface)[0])
+    # counts: five to one against contact, the cell is classified free; balanced: both
+    # labels weigh the same and the boundary runs through the cell
+    assert f["count"] < -0.3
+    assert abs(f["balanced"]) < abs(f["count"]) / 3

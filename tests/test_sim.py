@@ -114,3 +114,43 @@ def test_saved_files_get_the_usual_permissions(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE((tmp_path / "m.json").stat().st_mode) == 0o666 & ~umask
+
+
+def test_estimate_is_the_level_set_through_the_surface_contacts():
+    # the disc: with the paper's level the grid SVM's estimate shrinks (a probe sliding along
+    # the surface reads "no contact" a hair outside it); anchored at the contacts it does not
+    scene = ep.load_scene("circle")
+    anchored = ep.simulate(scene, ep.RunConfig(duration=30.0), seed=0)
+    a, m = anchored.arrays, anchored.metrics
+    assert m["area_error"] <= 0.025  # the paper's Baxter figure for the disc
+    assert m["iou"] >= 0.97
+    from ergoprobe.estimate import shape_mask
+    from ergoprobe.estimate.base import LEVEL_RANGE
+
+    assert LEVEL_RANGE[0] <= m["estimate_level"] < 0.5
+    assert float(a["est_level"]) == m["estimate_level"]
+    np.testing.assert_array_equal(a["est_mask"], shape_mask(a["est_P"], m["estimate_level"]))
+    # every snapshot's solid is its posterior at its level
+    for P, mask, lev in zip(a["snap_P"][-3:], a["snap_mask"][-3:], a["snap_level"][-3:], strict=True):
+        np.testing.assert_array_equal(mask, shape_mask(P.astype(float), lev))
+    # the surface contacts lie on the surface
+    assert len(a["surface_X"]) > 50
+    assert np.abs(scene.sdf(a["surface_X"])).max() < 1e-6
+    paper = ep.simulate(scene, ep.RunConfig(duration=30.0, estimate_level=0.5), seed=0).metrics
+    assert paper["estimate_level"] == 0.5
+    assert paper["area_error"] > 2 * m["area_error"]
+
+
+def test_level_mode_anchors_only_the_grid_svm():
+    from ergoprobe.estimate import FastSVM, GPShape, PaperSVM
+    from ergoprobe.sim import level_mode
+
+    cfg = ep.RunConfig()
+    assert level_mode(cfg, FastSVM()) == "contacts"
+    assert level_mode(cfg, PaperSVM()) == 0.5
+    assert level_mode(cfg, GPShape()) == 0.5
+    assert level_mode(cfg.replace(estimate_level=0.4), FastSVM()) == 0.4
+    assert level_mode(cfg.replace(estimate_level="contacts"), GPShape()) == "contacts"
+    for bad in ("median", 0.0, 1.0, True):
+        with pytest.raises(ep.ConfigError, match="estimate_level"):
+            cfg.replace(estimate_level=bad)

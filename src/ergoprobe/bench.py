@@ -119,9 +119,7 @@ def sample_sets(n_max: int = 8000, flip: float = 0.03) -> dict[bool, tuple[np.nd
     return {False: (X, y), True: (X, np.where(flips, 1 - y, y).astype(y.dtype))}
 
 
-def estimator_case(
-    X: np.ndarray, y: np.ndarray, updates: int, paper_reps: int
-) -> tuple[float, float, float, float]:
+def estimator_case(X: np.ndarray, y: np.ndarray, updates: int, paper_reps: int) -> tuple[float, float, float, float]:
     """``(fast ms, paper ms, fast IoU, paper IoU)`` at ``len(X)`` samples on the square.
 
     Fast: the samples stream in by tens (the closed loop's 10 Hz batches); the last

@@ -43,7 +43,8 @@ class EstimatorConfig:
     cell
         Training-grid cell side of the fast estimator (workspace units).
     weight
-        How the fast estimator weighs a cell's samples: ``count``, ``sqrt`` or ``one``.
+        How the fast estimator weighs a cell's samples: ``count``, ``balanced``, ``sqrt`` or ``one``
+        (see :class:`ergoprobe.estimate.svm.FastSVM`).
     sigma_3d, cell_3d
         The same in 3D scenes (``None``: as in 2D). 3D gets fewer samples per unit of
         surface in the same time, so a wider kernel spreads each contact further along it.
@@ -63,8 +64,10 @@ class EstimatorConfig:
                 continue
             if isinstance(v, bool) or not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
                 raise ConfigError(f"must be a positive number, got {v!r}", key=f"svm.{name}")
-        if self.weight not in ("count", "sqrt", "one"):
-            raise ConfigError(f"must be one of count, sqrt, one, got {self.weight!r}", key="svm.weight")
+        from ergoprobe.estimate.svm import WEIGHTS
+
+        if self.weight not in WEIGHTS:
+            raise ConfigError(f"must be one of {', '.join(WEIGHTS)}, got {self.weight!r}", key="svm.weight")
 
     def sigma_for(self, dim: int) -> float:
         """Kernel width in a ``dim``-dimensional scene."""
@@ -114,6 +117,14 @@ class RunConfig:
         rigid probe that touches a surface is stopped by it; the contact model reports it,
         as a robot's joint sensing would). A contact reading during free motion is a false
         positive and is not given to the estimator. ``False`` feeds every reading.
+    estimate_level
+        Which level set of the posterior is the estimated solid (and the solid the target
+        is masked with): ``"contacts"``, the level through the surface contacts (the
+        count-weighted median of the posterior at contact readings taken while the probe was
+        stopped, see :func:`ergoprobe.estimate.base.contact_level`); a number in ``(0, 1)``,
+        where ``0.5`` is the paper's ``{P(y=1|x) >= 0.5}``; or ``"auto"`` (default):
+        ``"contacts"`` for the grid SVM (``svm``), 0.5 for the others (see
+        :func:`ergoprobe.sim.level_mode`).
     snapshot_every
         Seconds between saved estimate snapshots.
     threads
@@ -150,6 +161,7 @@ class RunConfig:
     restitution: float = 0.8
     blocked_depth: float = 0.03
     gate_contacts: bool = True
+    estimate_level: str | float = "auto"
     threads: int = 1
     baselines: BaselineConfig = field(default_factory=BaselineConfig)
 
@@ -179,6 +191,11 @@ class RunConfig:
             raise ConfigError(f"must be >= 0, got {self.blocked_depth}", key="blocked_depth")
         if not self.position_noise >= 0.0:
             raise ConfigError(f"must be >= 0, got {self.position_noise}", key="position_noise")
+        lev = self.estimate_level
+        if lev not in ("auto", "contacts") and (
+            isinstance(lev, bool) or not isinstance(lev, int | float) or not 0.0 < lev < 1.0
+        ):
+            raise ConfigError(f'must be "auto", "contacts" or a number in (0, 1), got {lev!r}', key="estimate_level")
         if self.controller not in CONTROLLERS:
             raise ConfigError(
                 f"unknown controller {self.controller!r}; allowed: {', '.join(CONTROLLERS)}", key="controller"

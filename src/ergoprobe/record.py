@@ -73,7 +73,10 @@ class RunResult:
         dropped), ``contact (T,)`` true contact flags, ``sample_pos (T, n)`` positions the
         estimator saw, ``object_hit (T,)`` object touched (-1 for none), ``snap_t (S,)`` and
         ``snap_P (S, N_1, ..., N_n)`` posterior snapshots on the target grid, ``snap_gamma
-        (S,)``, ``snap_iou (S,)``, ``est_P`` final posterior on the evaluation grid,
+        (S,)``, ``snap_iou (S,)``, ``snap_level (S,)`` posterior level of the estimated solid,
+        ``est_P`` final posterior on the evaluation grid, ``est_level`` its level, ``est_mask``
+        the final estimated solid, ``surface_X (C, n)`` contact readings taken while the probe
+        was stopped (on a surface),
         ``ergodic (S,)`` ergodic metric at the snapshots, ``est_ms`` / ``est_t`` estimator update
         wall times and their simulation times, ``ctrl_ms`` / ``step_ms`` controller and whole-step wall times,
         ``train_X (M, n)``, ``train_y (M,)`` every sample the estimator received (readings

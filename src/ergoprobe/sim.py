@@ -24,8 +24,8 @@ from ergoprobe.control.base import Controller, Observation
 from ergoprobe.control.esac import ESAC
 from ergoprobe.dynamics import DoubleIntegrator
 from ergoprobe.ergodic import ErgodicMemory
-from ergoprobe.estimate import make_estimator, normalize_density
-from ergoprobe.estimate.base import Estimator, estimate_mask, shape_mask
+from ergoprobe.estimate import FastSVM, make_estimator, normalize_density
+from ergoprobe.estimate.base import Estimator, contact_level, shape_mask
 from ergoprobe.estimate.target import posterior_target
 from ergoprobe.grid import Grid
 from ergoprobe.metrics import coverage, fraction_outside, per_object_metrics, shape_metrics
@@ -171,6 +171,11 @@ def _loop(
     fed_X: list[np.ndarray] = []  # everything the estimator received, blocked-motion samples included
     fed_y: list[np.ndarray] = []
     detection = [None] * len(scene.objects)
+    surface_X: list[np.ndarray] = []  # contact readings taken while the probe was stopped
+    surface_tg = np.zeros(tg.size)  # ... counted per target-grid cell
+    mode = level_mode(config, comp.estimator)
+    level = 0.5
+    snap_level: list[float] = []
     in_contact = False
     n_gated = 0
     hit_obj = -1
@@ -198,6 +203,9 @@ def _loop(
             else:
                 new_X.append(p_seen)
                 new_y.append(y)
+            if y == 1 and in_contact:
+                surface_X.append(p_seen)
+                surface_tg[tg.cell_index(p_seen[None])[0]] += 1.0
         memory.add(p_seen, dt)
 
         if k % config.estimator_every == 0 and new_X:
@@ -210,7 +218,8 @@ def _loop(
             if comp.estimator.fitted_:
                 # one grid evaluation per update: the solid and the target reuse the posterior
                 proba = comp.estimator.grid_proba(tg)
-                solid = shape_mask(proba, 0.5)
+                level = _level(mode, proba, surface_tg)
+                solid = shape_mask(proba, level)
                 target = posterior_target(comp.estimator.target(tg, proba), solid, tg, config.target)
             else:
                 proba, solid, target = None, empty_solid, uniform
@@ -227,6 +236,7 @@ def _loop(
             snap_mask.append(mask)
             snap_gamma.append(g)
             snap_iou.append(i)
+            snap_level.append(level)
             snap_erg.append(memory.metric(phi_k))
 
         t_c = time.perf_counter()
@@ -264,18 +274,24 @@ def _loop(
         "snap_mask": np.array(snap_mask),
         "snap_gamma": np.array(snap_gamma),
         "snap_iou": np.array(snap_iou),
+        "snap_level": np.array(snap_level),
         "ergodic": np.array(snap_erg),
         "est_ms": np.array(est_ms),
         "est_t": np.array(est_t),
         "step_ms": step_ms,
         "train_X": np.concatenate(fed_X) if fed_X else np.empty((0, n)),
         "train_y": np.concatenate(fed_y) if fed_y else np.empty(0, dtype=np.int8),
+        "surface_X": np.array(surface_X).reshape(-1, n),
         "ctrl_ms": ctrl_ms,
     }
     eg = comp.eval_grid
-    P_eval = comp.estimator.grid_proba(eg) if comp.estimator.fitted_ else np.zeros(eg.shape)
+    fitted = comp.estimator.fitted_
+    P_eval = comp.estimator.grid_proba(eg) if fitted else np.zeros(eg.shape)
+    surface_eg = np.bincount(eg.cell_index(arrays["surface_X"]), minlength=eg.size) if surface_X else np.zeros(eg.size)
+    est_level = _level(mode, P_eval, surface_eg)
     arrays["est_P"] = P_eval.astype(np.float32)
-    arrays["est_mask"] = estimate_mask(comp.estimator, eg)
+    arrays["est_level"] = np.array(est_level)
+    arrays["est_mask"] = shape_mask(P_eval, est_level) if fitted else np.zeros(eg.shape, dtype=bool)
     cfg = {
         "version": __version__,
         "seed": seed,
@@ -287,7 +303,29 @@ def _loop(
     result = RunResult(arrays, cfg)
     result.metrics = compute_metrics(result, scene, eg, detection, memory.metric(phi_k), wall)
     result.metrics["n_gated_contacts"] = n_gated
+    result.metrics["estimate_level"] = est_level
     return result
+
+
+def _level(mode: str | float, proba: GridValues, surface_counts: np.ndarray) -> float:
+    """The posterior level of the estimated solid (``mode`` from :func:`level_mode`)."""
+    if mode == "contacts":
+        return contact_level(proba, surface_counts)
+    return float(mode)
+
+
+def level_mode(config: RunConfig, estimator: Estimator) -> str | float:
+    """``RunConfig.estimate_level`` with ``"auto"`` resolved: ``"contacts"`` for the grid SVM,
+    0.5 for every other estimator.
+
+    Measured on the disc at 30 s: the grid SVM's posterior at the surface contacts is about
+    0.2, so the anchored level removes its shrinkage (area error 5.3 % -> 0.9 %). The paper's
+    SVM (5-fold Platt) already has ``P >= 0.5`` there, and the GP's posterior far from data
+    lies above the anchored level, so anchoring it would fill the unexplored workspace.
+    """
+    if config.estimate_level == "auto":
+        return "contacts" if isinstance(estimator, FastSVM) else 0.5
+    return config.estimate_level
 
 
 def compute_metrics(

@@ -1,7 +1,7 @@
 """Shape estimators: the fast SVM + Platt estimate, the paper-faithful reference, the GP
 estimate with its uncertainty target, and the target density built from them."""
 
-from ergoprobe.estimate.base import Estimator, estimate_mask, normalize_density, shape_mask
+from ergoprobe.estimate.base import Estimator, contact_level, estimate_mask, normalize_density, shape_mask
 from ergoprobe.estimate.gp import GPConfig, GPShape
 from ergoprobe.estimate.svm import CellStore, FastSVM
 from ergoprobe.estimate.svm_paper import PaperSVM
@@ -13,6 +13,7 @@ __all__ = [
     "GPConfig",
     "GPShape",
     "PaperSVM",
+    "contact_level",
     "estimate_mask",
     "make_estimator",
     "normalize_density",

@@ -131,8 +131,53 @@ def bounding_box(mask: np.ndarray, pad: int = 1) -> tuple[slice, ...] | None:
     return tuple(out)
 
 
-def estimate_mask(estimator: Estimator, grid: Grid) -> np.ndarray:
-    """The estimator's solid on ``grid``: ``{P(y=1|x) >= 0.5}``, holes filled; empty if unfitted."""
+def estimate_mask(estimator: Estimator, grid: Grid, level: float = 0.5) -> np.ndarray:
+    """The estimator's solid on ``grid``: ``{P(y=1|x) >= level}``, holes filled; empty if unfitted."""
     if not estimator.fitted_:
         return np.zeros(grid.shape, dtype=bool)
-    return shape_mask(estimator.grid_proba(grid), 0.5)
+    return shape_mask(estimator.grid_proba(grid), level)
+
+
+#: Range the contact-anchored level is kept in. The sliding bias only lowers the posterior
+#: at the surface, so the level never rises above the paper's 0.5 (a median above it comes
+#: from one spot hit over and over, which the posterior rates as deep solid); the floor
+#: keeps a surface that was slid along for a long time from inflating the rest of the
+#: shape, whose posterior at the surface is higher (measured: 0.1 lets the triangle's
+#: slanted edges bulge, 0.2 gives the disc back part of its shrinkage).
+LEVEL_RANGE = (0.15, 0.5)
+
+
+def contact_level(proba: GridValues, counts: Array, default: float = 0.5) -> float:
+    """Posterior level whose set passes through the surface contacts.
+
+    A contact reading taken while the probe is stopped by a surface lies on that surface,
+    so the estimated boundary should pass through such points. The posterior there is not
+    0.5: a probe sliding along a surface also reads "no contact" a hair outside it, many
+    times for each contact, so Platt's ``P = 0.5`` lies inside the solid (a disc of radius
+    0.15 comes out 5 % small; with position noise far more). The level is the
+    count-weighted median of the posterior over the cells that hold surface contacts, kept
+    in :data:`LEVEL_RANGE`. Cost: one pass over the grid, whatever the number of contacts.
+
+    Parameters
+    ----------
+    proba
+        ``grid.shape`` posterior ``P(y=1|x)`` at the cell centres.
+    counts
+        ``(grid.size,)`` or ``grid.shape`` surface-contact counts per cell (flat C order).
+    default
+        Level when there is no surface contact yet.
+
+    Returns
+    -------
+    float
+        The level, in ``LEVEL_RANGE``.
+    """
+    c = np.asarray(counts, dtype=float).ravel()
+    hit = np.flatnonzero(c)
+    if hit.size == 0:
+        return float(default)
+    vals = np.asarray(proba, dtype=float).ravel()[hit]
+    order = np.argsort(vals, kind="stable")
+    cw = np.cumsum(c[hit][order])
+    med = vals[order][int(np.searchsorted(cw, 0.5 * cw[-1]))]
+    return float(np.clip(med, *LEVEL_RANGE))

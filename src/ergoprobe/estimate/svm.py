@@ -37,7 +37,7 @@ from ergoprobe.estimate.base import bounds_from_samples, check_samples
 from ergoprobe.estimate.platt import platt_fit, platt_proba
 from ergoprobe.grid import Grid
 
-WEIGHTS = ("count", "sqrt", "one")
+WEIGHTS = ("count", "balanced", "sqrt", "one")
 
 
 class CellStore:
@@ -108,8 +108,11 @@ class FastSVM:
         Side of a training-grid cell in workspace units.
     weight
         How a cell's samples weigh: ``"count"`` (each raw sample counts once, the raw-sample
-        objective), ``"sqrt"`` (``sqrt(count)``: a spot sampled over and over does not drown
-        the rest) or ``"one"``.
+        objective), ``"balanced"`` (counts, except that in a cell holding both labels each
+        label weighs half the cell's samples: such a cell holds the surface, and a probe that
+        slides along a surface reads "no contact" a hair outside it several times for each
+        contact, which with counts pulls the boundary inside), ``"sqrt"`` (``sqrt(count)``: a
+        spot sampled over and over does not drown the rest) or ``"one"``.
     bounds
         ``(n, 2)`` workspace box; from the first samples (padded by 5 %) when ``None``.
     rank_tol
@@ -208,12 +211,17 @@ class FastSVM:
         return 0 if self.store_ is None else self.store_.n_samples
 
     # -- fit -------------------------------------------------------------------------------------
-    def _weights(self, n: GridValues) -> GridValues:
+    def _weights(self, n0: GridValues, n1: GridValues) -> tuple[GridValues, GridValues]:
         if self.weight == "count":
-            return n
+            return n0, n1
+        if self.weight == "balanced":
+            # a cell that holds both labels holds the surface: both weigh the same there
+            mixed = (n0 > 0) & (n1 > 0)
+            half = 0.5 * (n0 + n1)
+            return np.where(mixed, half, n0), np.where(mixed, half, n1)
         if self.weight == "sqrt":
-            return np.sqrt(n)
-        return (n > 0).astype(float)
+            return np.sqrt(n0), np.sqrt(n1)
+        return (n0 > 0).astype(float), (n1 > 0).astype(float)
 
     def _refit(self, exact: bool) -> FastSVM:
         store = self.store_
@@ -224,7 +232,7 @@ class FastSVM:
             self.fitted_ = False
             self.rate_ = (n_pos + 1.0) / (n_all + 2.0)
             return self
-        w0, w1 = self._weights(n0), self._weights(n1)
+        w0, w1 = self._weights(n0, n1)
         if exact:
             budget = (50, 10 * max(self.V_.shape), 1e-6)
         else:
@@ -241,9 +249,7 @@ class FastSVM:
         self.n_train_ = int(pos.sum() + neg.sum())
         return self
 
-    def _newton(
-        self, c0: GridValues, c1: GridValues, max_newton: int, max_cg: int, tol: float
-    ) -> tuple[int, int]:
+    def _newton(self, c0: GridValues, c1: GridValues, max_newton: int, max_cg: int, tol: float) -> tuple[int, int]:
         """Minimise ``|V|^2/2 + eps b^2/2 + sum c1 (1 - f)_+^2/2 + c0 (1 + f)_+^2/2`` from the current iterate.
 
         ``f = V x_i P_i + b`` on the training grid; ``c0, c1`` the per-cell loss weights. At most

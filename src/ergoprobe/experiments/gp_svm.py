@@ -77,7 +77,8 @@ def run_one(scene_name: str, estimator: str, config: GPSVMConfig) -> RunResult:
     est, tg = comp.estimator, comp.target_grid
     if est.fitted_:
         P = est.grid_proba(tg)
-        target = posterior_target(est.target(tg, P), shape_mask(P, 0.5), tg, cfg.target)
+        level = float(result.arrays["snap_level"][-1])  # the run's last level on this grid
+        target = posterior_target(est.target(tg, P), shape_mask(P, level), tg, cfg.target)
     else:
         target = posterior_target(est.target(tg), None, tg, cfg.target)
     result.arrays["target_final"] = target.astype("float32")
