@@ -98,7 +98,8 @@ def plot_summary(result: RunResult, path: str | Path | None = None, times: tuple
     ax.legend(lines, [ln.get_label() for ln in lines], loc="center right", fontsize=8)
     fig.suptitle(
         f"{scene.name}: IoU {m.get('iou', np.nan):.3f}, area error {100 * m.get('area_error', np.nan):.1f} %, "
-        f"{m.get('n_contacts', 0)} contacts in {m.get('n_samples', 0)} samples",
+        f"{m.get('n_contacts', 0)} contacts in {m.get('n_samples', 0)} samples"
+        + (f"; estimate P(contact | x) >= {m['estimate_level']:.2f}" if "estimate_level" in m else ""),
         fontsize=10,
     )
     if path is not None:
