@@ -40,3 +40,25 @@ def test_ratios_and_table_report_each_target():
     assert "`esac_step_ms[2d_100]` = 0.05 <= 0.1: met" in text
     assert "`run_wall_s[square_30s]` = 2.5 <= 2: NOT met" in text
     assert "| eSAC step (ms) | 3d_1000 | 0.0500 | 1.000 | 20x |" in text
+
+
+def test_quality_benchmark_runs_and_reuses_its_runs(tmp_path, capsys):
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "quality.py"
+    spec = importlib.util.spec_from_file_location("quality", path)
+    quality = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(quality)
+    args = ["--shapes", "circle", "--seeds", "2", "--duration", "2", "--jobs", "1"]
+    args += ["--variant", "fine", '{"estimate_level": 0.5}', "--out", str(tmp_path / "runs")]
+    assert quality.main([*args, "--json", str(tmp_path / "q.json")]) == 0
+    out = json.loads((tmp_path / "q.json").read_text())
+    row = out["shapes"]["fine"]["circle"]
+    assert len(row["iou"]) == 2 and all(0.0 <= v <= 1.0 for v in row["iou"])
+    assert row["iou_median"] == float(np.median(row["iou"]))
+    assert "| fine | circle |" in capsys.readouterr().out
+    # a second call finds every run finished and gives the same numbers
+    assert quality.main([*args, "--json", str(tmp_path / "q2.json")]) == 0
+    assert json.loads((tmp_path / "q2.json").read_text())["shapes"] == out["shapes"]
