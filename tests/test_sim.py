@@ -130,9 +130,10 @@ def test_estimate_is_the_level_set_through_the_surface_contacts():
     assert LEVEL_RANGE[0] <= m["estimate_level"] < 0.5
     assert float(a["est_level"]) == m["estimate_level"]
     np.testing.assert_array_equal(a["est_mask"], shape_mask(a["est_P"], m["estimate_level"]))
-    # every snapshot's solid is its posterior at its level
+    # every snapshot's solid is its posterior at its level (the saved posterior is float32:
+    # a cell within rounding of the level may fall either side)
     for P, mask, lev in zip(a["snap_P"][-3:], a["snap_mask"][-3:], a["snap_level"][-3:], strict=True):
-        np.testing.assert_array_equal(mask, shape_mask(P.astype(float), lev))
+        assert np.count_nonzero(mask != shape_mask(P.astype(float), lev)) <= 3
     # the surface contacts lie on the surface
     assert len(a["surface_X"]) > 50
     assert np.abs(scene.sdf(a["surface_X"])).max() < 1e-6
@@ -154,3 +155,19 @@ def test_level_mode_anchors_only_the_grid_svm():
     for bad in ("median", 0.0, 1.0, True):
         with pytest.raises(ep.ConfigError, match="estimate_level"):
             cfg.replace(estimate_level=bad)
+
+
+def test_blocked_depth_clears_the_position_noise():
+    cfg = ep.RunConfig()
+    assert cfg.blocked_depth_for(2) == 0.01
+    assert cfg.blocked_depth_for(3) == 0.03
+    assert cfg.replace(position_noise=0.02).blocked_depth_for(2) == pytest.approx(0.03)
+    assert cfg.replace(blocked_depth=0.0, position_noise=0.02).blocked_depth_for(2) == 0.0
+    for bad in (-0.01, "deep", True):
+        with pytest.raises(ep.ConfigError, match="blocked_depth"):
+            cfg.replace(blocked_depth=bad)
+    # the blocked-motion samples sit that far inside the square (the rest lie on it or outside)
+    scene = ep.load_scene("square")
+    r = ep.simulate(scene, cfg.replace(duration=5.0), seed=0)
+    phi = scene.sdf(r.arrays["train_X"][r.arrays["train_y"] == 1])
+    assert phi.min() == pytest.approx(-0.01, abs=1e-6)

@@ -174,6 +174,7 @@ def _loop(
     surface_X: list[np.ndarray] = []  # contact readings taken while the probe was stopped
     surface_tg = np.zeros(tg.size)  # ... counted per target-grid cell
     mode = level_mode(config, comp.estimator)
+    blocked_depth = config.blocked_depth_for(n)
     level = 0.5
     snap_level: list[float] = []
     in_contact = False
@@ -248,11 +249,11 @@ def _loop(
         T_u[k] = u
         x_new = dyn.step(x, u, dt)
         res = comp.contact.resolve(x[:n], x_new[:n], x_new[n:], phi_old=phi_here)
-        if res.contact and config.blocked_depth > 0 and res.normal is not None and res.normal.any():
+        if res.contact and blocked_depth > 0 and res.normal is not None and res.normal.any():
             # blocked motion: the probe was stopped, so the space just behind the surface it
             # pushed against is solid (along the inward normal: along the motion a grazing
             # hit near a corner would point back out of the object)
-            new_X.append(res.p - config.blocked_depth * res.normal + (p_seen - p_true))
+            new_X.append(res.p - blocked_depth * res.normal + (p_seen - p_true))
             new_y.append(1)
         x = np.concatenate([res.p, res.v])
         in_contact = res.contact
