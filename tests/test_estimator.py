@@ -201,3 +201,29 @@ def test_balanced_weights_put_a_mixed_cell_on_the_boundary():
     # labels weigh the same and the boundary runs through the cell
     assert f["count"] < -0.3
     assert abs(f["balanced"]) < abs(f["count"]) / 3
+
+
+def test_within_reach_keeps_only_solid_near_samples():
+    from ergoprobe.estimate.base import within_reach
+
+    g = Grid(np.array([[0.0, 1.0], [0.0, 1.0]]), (50, 50))
+    seen = np.zeros(g.shape)
+    seen[25, 25] = 1  # one sample at (0.51, 0.51)
+    kept = within_reach(np.ones(g.shape, dtype=bool), seen, g, radius=0.1)
+    d = np.linalg.norm(g.points - g.points[25 * 50 + 25], axis=1).reshape(g.shape)
+    np.testing.assert_array_equal(kept, d <= 0.1 + 1e-12)
+    # a free pocket enclosed by the kept solid is filled again; no sample, no solid
+    ring = np.ones(g.shape, dtype=bool)
+    ring[24:27, 24:27] = False
+    assert within_reach(ring, seen, g, radius=0.1)[25, 25]
+    assert not within_reach(ring, np.zeros(g.shape), g, radius=0.1).any()
+
+
+def test_prior_posterior_is_the_posterior_far_from_the_samples():
+    rng = np.random.default_rng(1)
+    X = rng.random((400, 2)) * 0.2 + 0.4  # all samples in the middle, mostly contact
+    y = (np.linalg.norm(X - 0.5, axis=1) < 0.09).astype(int)
+    est = FastSVM(bounds=[[0, 1], [0, 1]]).fit(X, y)
+    far = est.predict_proba(np.array([[0.02, 0.98]]))[0]
+    assert est.prior_proba_ == pytest.approx(far, abs=1e-6)
+    assert FastSVM().prior_proba_ == 0.5

@@ -25,7 +25,7 @@ from ergoprobe.control.esac import ESAC
 from ergoprobe.dynamics import DoubleIntegrator
 from ergoprobe.ergodic import ErgodicMemory
 from ergoprobe.estimate import FastSVM, make_estimator, normalize_density
-from ergoprobe.estimate.base import Estimator, contact_level, shape_mask
+from ergoprobe.estimate.base import Estimator, contact_level, shape_mask, within_reach
 from ergoprobe.estimate.target import posterior_target
 from ergoprobe.grid import Grid
 from ergoprobe.metrics import coverage, fraction_outside, per_object_metrics, shape_metrics
@@ -173,6 +173,7 @@ def _loop(
     detection = [None] * len(scene.objects)
     surface_X: list[np.ndarray] = []  # contact readings taken while the probe was stopped
     surface_tg = np.zeros(tg.size)  # ... counted per target-grid cell
+    seen_tg = np.zeros(tg.size)  # every sample the estimator received, per target-grid cell
     mode = level_mode(config, comp.estimator)
     blocked_depth = config.blocked_depth_for(n)
     level = 0.5
@@ -213,6 +214,7 @@ def _loop(
             t_e = time.perf_counter()
             batch_X, batch_y = np.array(new_X), np.array(new_y, dtype=np.int8)
             comp.estimator.partial_fit(batch_X, batch_y)
+            np.add.at(seen_tg, tg.cell_index(batch_X), 1.0)
             fed_X.append(batch_X)
             fed_y.append(batch_y)
             new_X, new_y = [], []
@@ -230,7 +232,8 @@ def _loop(
 
         if k % snap_every == 0 or k == steps - 1:
             P = proba if proba is not None else np.zeros(tg.shape)
-            mask = solid  # the estimate changes only at updates
+            # the estimate changes only at updates; the reported one needs evidence nearby
+            mask = solid if proba is None else _solid(comp.estimator, proba, level, seen_tg, tg)
             g, i = _snapshot_metrics(mask, true_tg, tg)
             snap_t.append(t)
             snap_P.append(P.astype(np.float32))
@@ -292,7 +295,11 @@ def _loop(
     est_level = _level(mode, P_eval, surface_eg)
     arrays["est_P"] = P_eval.astype(np.float32)
     arrays["est_level"] = np.array(est_level)
-    arrays["est_mask"] = shape_mask(P_eval, est_level) if fitted else np.zeros(eg.shape, dtype=bool)
+    if fitted:
+        seen_eg = np.bincount(eg.cell_index(arrays["train_X"]), minlength=eg.size)
+        arrays["est_mask"] = _solid(comp.estimator, P_eval, est_level, seen_eg, eg)
+    else:
+        arrays["est_mask"] = np.zeros(eg.shape, dtype=bool)
     cfg = {
         "version": __version__,
         "seed": seed,
@@ -313,6 +320,18 @@ def _level(mode: str | float, proba: GridValues, surface_counts: np.ndarray) -> 
     if mode == "contacts":
         return contact_level(proba, surface_counts)
     return float(mode)
+
+
+def _solid(estimator: Estimator, proba: GridValues, level: float, seen: np.ndarray, grid: Grid) -> np.ndarray:
+    """The reported estimate: ``{P >= level}``, holes filled, kept within two kernel widths
+    of the samples when the estimator's posterior far from all data reaches the level (see
+    :func:`ergoprobe.estimate.base.within_reach`). The target keeps the plain ``{P >= level}``,
+    so the loop does not depend on it."""
+    solid = shape_mask(proba, level)
+    prior = getattr(estimator, "prior_proba_", None)
+    if prior is not None and prior >= level:
+        solid = within_reach(solid, seen, grid, 2.0 * float(getattr(estimator, "sigma", 0.07)))
+    return solid
 
 
 def level_mode(config: RunConfig, estimator: Estimator) -> str | float:

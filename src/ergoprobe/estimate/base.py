@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-from scipy.ndimage import binary_fill_holes
+from scipy.ndimage import binary_fill_holes, distance_transform_edt
 
 from ergoprobe._types import Array, GridValues, Points
 from ergoprobe.grid import Grid
@@ -181,3 +181,30 @@ def contact_level(proba: GridValues, counts: Array, default: float = 0.5) -> flo
     cw = np.cumsum(c[hit][order])
     med = vals[order][int(np.searchsorted(cw, 0.5 * cw[-1]))]
     return float(np.clip(med, *LEVEL_RANGE))
+
+
+def within_reach(mask: np.ndarray, seen: np.ndarray, grid: Grid, radius: float) -> np.ndarray:
+    """``mask`` restricted to the cells within ``radius`` of a cell holding a sample, holes
+    filled again.
+
+    Where an estimator's posterior far from all data is above the level (a probe that
+    pushed against one object for a long time gathers more contact than free samples, and
+    the SVM's intercept turns positive), the unexplored workspace would be estimated solid;
+    there is no evidence for it. Solid enclosed by the estimate stays solid.
+
+    Parameters
+    ----------
+    mask
+        ``grid.shape`` estimated solid.
+    seen
+        ``(grid.size,)`` or ``grid.shape`` samples per cell.
+    grid
+        The grid of both.
+    radius
+        Reach of a sample, workspace units.
+    """
+    occupied = np.asarray(seen).reshape(grid.shape) > 0
+    if not occupied.any():
+        return np.zeros(grid.shape, dtype=bool)
+    near = distance_transform_edt(~occupied, sampling=grid.spacing) <= radius
+    return shape_mask((mask & near).astype(float), 0.5)

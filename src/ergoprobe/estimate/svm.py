@@ -358,6 +358,15 @@ class FastSVM:
             out = np.einsum("mi,mj,mk,ijk->m", Q[0], Q[1], Q[2], self.V_, optimize=True)
         return out + self.intercept_
 
+    @property
+    def prior_proba_(self) -> float:
+        """``P(y=1|x)`` far from every sample, where the kernel expansion vanishes and
+        ``phi_hat`` is the intercept (eq. 12 of the intercept); the empirical contact rate
+        before the fit."""
+        if not self.fitted_:
+            return float(getattr(self, "rate_", 0.5))
+        return float(platt_proba(np.array([self.intercept_]), self.A_, self.B_)[0])
+
     def predict_proba(self, X: Points) -> Array:
         """``P(y=1|x)`` by eq. 12 at points ``X`` ``(m, n)``, ``(m,)``."""
         if not self.fitted_:
