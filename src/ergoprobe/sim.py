@@ -233,7 +233,7 @@ def _loop(
         if k % snap_every == 0 or k == steps - 1:
             P = proba if proba is not None else np.zeros(tg.shape)
             # the estimate changes only at updates; the reported one needs evidence nearby
-            mask = solid if proba is None else _solid(comp.estimator, proba, level, seen_tg, tg)
+            mask = solid if proba is None else _reported(comp.estimator, solid, level, seen_tg, tg)
             g, i = _snapshot_metrics(mask, true_tg, tg)
             snap_t.append(t)
             snap_P.append(P.astype(np.float32))
@@ -291,13 +291,12 @@ def _loop(
     eg = comp.eval_grid
     fitted = comp.estimator.fitted_
     P_eval = comp.estimator.grid_proba(eg) if fitted else np.zeros(eg.shape)
-    surface_eg = np.bincount(eg.cell_index(arrays["surface_X"]), minlength=eg.size) if surface_X else np.zeros(eg.size)
-    est_level = _level(mode, P_eval, surface_eg)
+    est_level = _level(mode, P_eval, _cell_counts(eg, arrays["surface_X"]))
     arrays["est_P"] = P_eval.astype(np.float32)
     arrays["est_level"] = np.array(est_level)
     if fitted:
-        seen_eg = np.bincount(eg.cell_index(arrays["train_X"]), minlength=eg.size)
-        arrays["est_mask"] = _solid(comp.estimator, P_eval, est_level, seen_eg, eg)
+        seen_eg = _cell_counts(eg, arrays["train_X"])
+        arrays["est_mask"] = _reported(comp.estimator, shape_mask(P_eval, est_level), est_level, seen_eg, eg)
     else:
         arrays["est_mask"] = np.zeros(eg.shape, dtype=bool)
     cfg = {
@@ -322,16 +321,19 @@ def _level(mode: str | float, proba: GridValues, surface_counts: np.ndarray) -> 
     return float(mode)
 
 
-def _solid(estimator: Estimator, proba: GridValues, level: float, seen: np.ndarray, grid: Grid) -> np.ndarray:
-    """The reported estimate: ``{P >= level}``, holes filled, kept within two kernel widths
-    of the samples when the estimator's posterior far from all data reaches the level (see
-    :func:`ergoprobe.estimate.base.within_reach`). The target keeps the plain ``{P >= level}``,
-    so the loop does not depend on it."""
-    solid = shape_mask(proba, level)
-    prior = getattr(estimator, "prior_proba_", None)
-    if prior is not None and prior >= level:
-        solid = within_reach(solid, seen, grid, 2.0 * float(getattr(estimator, "sigma", 0.07)))
+def _reported(estimator: Estimator, solid: np.ndarray, level: float, seen: np.ndarray, grid: Grid) -> np.ndarray:
+    """The reported estimate from the solid ``{P >= level}``: kept within two kernel widths of
+    the samples when the grid SVM's posterior far from all data reaches the level (see
+    :func:`ergoprobe.estimate.base.within_reach`), else ``solid`` itself. The target keeps the
+    plain solid, so the loop does not depend on it."""
+    if isinstance(estimator, FastSVM) and estimator.prior_proba_ >= level:
+        return within_reach(solid, seen, grid, 2.0 * estimator.sigma)
     return solid
+
+
+def _cell_counts(grid: Grid, X: np.ndarray) -> np.ndarray:
+    """``(grid.size,)`` number of the points ``X`` ``(m, n)`` in each cell."""
+    return np.bincount(grid.cell_index(X), minlength=grid.size).astype(float)
 
 
 def level_mode(config: RunConfig, estimator: Estimator) -> str | float:
