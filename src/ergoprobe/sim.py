@@ -26,7 +26,7 @@ from ergoprobe.dynamics import DoubleIntegrator
 from ergoprobe.ergodic import ErgodicMemory
 from ergoprobe.estimate import FastSVM, make_estimator, normalize_density
 from ergoprobe.estimate.base import Estimator, contact_level, shape_mask, within_reach
-from ergoprobe.estimate.target import posterior_target
+from ergoprobe.estimate.target import contact_density, posterior_target
 from ergoprobe.grid import Grid
 from ergoprobe.metrics import coverage, fraction_outside, per_object_metrics, shape_metrics
 from ergoprobe.metrics3d import metrics_3d
@@ -174,6 +174,8 @@ def _loop(
     surface_X: list[np.ndarray] = []  # contact readings taken while the probe was stopped
     surface_tg = np.zeros(tg.size)  # ... counted per target-grid cell
     seen_tg = np.zeros(tg.size)  # every sample the estimator received, per target-grid cell
+    hits_tg = np.zeros(tg.size)  # ... and its contact samples, for the target's novelty term
+    novelty_width = config.svm.sigma_for(n)
     mode = level_mode(config, comp.estimator)
     blocked_depth = config.blocked_depth_for(n)
     level = 0.5
@@ -214,7 +216,9 @@ def _loop(
             t_e = time.perf_counter()
             batch_X, batch_y = np.array(new_X), np.array(new_y, dtype=np.int8)
             comp.estimator.partial_fit(batch_X, batch_y)
-            np.add.at(seen_tg, tg.cell_index(batch_X), 1.0)
+            cells = tg.cell_index(batch_X)
+            np.add.at(seen_tg, cells, 1.0)
+            np.add.at(hits_tg, cells[batch_y == 1], 1.0)
             fed_X.append(batch_X)
             fed_y.append(batch_y)
             new_X, new_y = [], []
@@ -223,7 +227,10 @@ def _loop(
                 proba = comp.estimator.grid_proba(tg)
                 level = _level(mode, proba, surface_tg)
                 solid = shape_mask(proba, level)
-                target = posterior_target(comp.estimator.target(tg, proba), solid, tg, config.target)
+                rho = None
+                if config.target.novelty is not None:
+                    rho = contact_density(hits_tg.reshape(tg.shape), tg, novelty_width)
+                target = posterior_target(comp.estimator.target(tg, proba), solid, tg, config.target, rho)
             else:
                 proba, solid, target = None, empty_solid, uniform
             phi_k = basis.coefficients(target, tg)

@@ -71,7 +71,7 @@ class ESACConfig:
     T: float = 0.8
     dt: float = 0.01
     alpha_d: float = -555.0
-    u_max: float = 4.0
+    u_max: float = 6.0
     saturation: str = "norm"
     barrier_weight: float = 500.0
     barrier_margin: float = 0.03

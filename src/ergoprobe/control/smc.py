@@ -56,7 +56,7 @@ class SMC:
         dynamics: ControlAffine,
         basis: FourierBasis,
         config: BaselineConfig | None = None,
-        u_max: float = 4.0,
+        u_max: float = 6.0,
         saturation: str = "norm",
         dt: float = 0.01,
     ):

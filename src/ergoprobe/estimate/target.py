@@ -5,8 +5,11 @@ IV-B). A probe cannot enter a solid, so mass deep inside the estimated solid can
 visited: the ergodic drive then pushes into the surface at one spot for ever. The default
 target keeps the posterior on the reachable side and in a band of width ``band`` inside the
 estimated surface, decaying like ``exp(-(d / band)^2)`` with the depth ``d``; ``band=None``
-gives the paper's target unchanged. An optional uniform share keeps some coverage of
-unexplored space. Depends on numpy and scipy.
+gives the paper's target unchanged. The posterior is further divided by ``1 + rho / novelty``,
+with ``rho`` the kernel-weighted count of contact samples near each point: surface already
+touched many times (a probe bouncing in a concave corner touches it over and over) yields its
+share of the target to estimated surface not touched yet, such as a convex tip. An optional
+uniform share keeps some coverage of unexplored space. Depends on numpy and scipy.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
+from scipy.ndimage import distance_transform_edt, gaussian_filter
 
 from ergoprobe._types import GridValues
 from ergoprobe.estimate.base import bounding_box, normalize_density
@@ -36,11 +39,17 @@ class TargetConfig:
         ``"posterior"``: ``P(y=1|x)`` (the paper); ``"uncertainty"``: ``4 P (1 - P)``, the
         variance of the binary measurement, highest on the estimated boundary;
         ``"mix"``: their mean.
+    novelty
+        Contact count that halves the target: the score is divided by ``1 + rho / novelty``
+        with ``rho(x) = sum_k exp(-|x - x_k|^2 / sigma^2)`` over the contact samples ``x_k``
+        and the estimator's kernel width ``sigma`` (:func:`contact_density`); ``None`` for
+        the paper's target.
     """
 
     band: float | None = 0.05
     uniform: float = 0.2
     score: str = "posterior"
+    novelty: float | None = 10.0
 
     def __post_init__(self) -> None:
         from ergoprobe.errors import ConfigError
@@ -49,6 +58,10 @@ class TargetConfig:
             raise ConfigError(f"must be a positive number or null, got {self.band!r}", key="target.band")
         if not (isinstance(self.uniform, int | float) and 0.0 <= self.uniform < 1.0):
             raise ConfigError(f"must be in [0, 1), got {self.uniform!r}", key="target.uniform")
+        if self.novelty is not None and (
+            isinstance(self.novelty, bool) or not (isinstance(self.novelty, int | float) and self.novelty > 0)
+        ):
+            raise ConfigError(f"must be a positive number or null, got {self.novelty!r}", key="target.novelty")
         if self.score not in SCORES:
             raise ConfigError(f"must be one of {', '.join(SCORES)}, got {self.score!r}", key="target.score")
 
@@ -56,7 +69,36 @@ class TargetConfig:
 SCORES = ("posterior", "uncertainty", "mix")
 
 
-def posterior_target(P: GridValues, solid: np.ndarray | None, grid: Grid, config: TargetConfig) -> GridValues:
+def contact_density(counts: GridValues, grid: Grid, width: float) -> GridValues:
+    """``rho(x) = sum_k exp(-|x - x_k|^2 / width^2)`` over samples counted per cell.
+
+    Parameters
+    ----------
+    counts
+        ``grid.shape`` number of contact samples in each cell.
+    grid
+        The grid of ``counts``.
+    width
+        Kernel width in workspace units.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``grid.shape`` kernel-weighted count at the cell centres (samples placed at their
+        cell's centre; the normalised Gaussian filter times the kernel's mass per cell).
+    """
+    px = width / np.asarray(grid.spacing, dtype=float)
+    mass = float(np.prod(np.sqrt(np.pi) * px))  # sum of exp(-d^2/width^2) over the cells
+    return gaussian_filter(np.asarray(counts, dtype=float), px / np.sqrt(2.0), mode="constant", truncate=3.0) * mass
+
+
+def posterior_target(
+    P: GridValues,
+    solid: np.ndarray | None,
+    grid: Grid,
+    config: TargetConfig,
+    contacts: GridValues | None = None,
+) -> GridValues:
     """Target density on ``grid`` from a posterior and the estimated solid.
 
     Parameters
@@ -69,6 +111,9 @@ def posterior_target(P: GridValues, solid: np.ndarray | None, grid: Grid, config
         The target grid.
     config
         Masking and mixing.
+    contacts
+        ``grid.shape`` kernel-weighted contact count ``rho`` (:func:`contact_density`) for
+        ``config.novelty``; ignored when ``None``.
 
     Returns
     -------
@@ -82,6 +127,8 @@ def posterior_target(P: GridValues, solid: np.ndarray | None, grid: Grid, config
         score = 4.0 * P * (1.0 - P)
     else:
         score = 0.5 * (P + 4.0 * P * (1.0 - P))
+    if config.novelty is not None and contacts is not None:
+        score = score / (1.0 + contacts / config.novelty)
     if config.band is not None and solid is not None and solid.any():
         # depth inside the solid; the free ring of the grown box around it holds the nearest
         # free cell of every solid cell, so the transform on the box is exact
