@@ -206,7 +206,7 @@ def test_novelty_moves_target_mass_from_touched_to_untouched_surface():
     assert float(Phi.sum() * g.cell_volume) == pytest.approx(1.0)
     np.testing.assert_allclose(posterior_target(P, None, g, cfg), plain)  # no counts: the plain target
     for bad in (0.0, -1.0, True, "10"):
-        with pytest.raises(ConfigError, match="target.novelty"):
+        with pytest.raises(ConfigError, match=r"target\.novelty"):
             TargetConfig(novelty=bad)
 
 
