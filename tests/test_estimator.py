@@ -169,39 +169,38 @@ def test_box_restricted_fill_and_depth_equal_the_whole_grid():
 
 
 def test_contact_density_is_the_kernel_sum_over_the_contacts():
-    from ergoprobe.estimate.target import contact_density
+    from ergoprobe.estimate.target import ContactDensity
 
-    # anisotropic cells, two contact cells (one counted twice) far from the border
-    g = Grid(np.array([[0.0, 1.0], [0.0, 0.6]]), (100, 80))
-    counts = np.zeros(g.shape)
-    counts[40, 30] = 2.0
-    counts[55, 45] = 1.0
+    rng = np.random.default_rng(3)
     w = 0.07
-    rho = contact_density(counts, g, w)
-    pts = g.points
-    c = g.points.reshape(*g.shape, 2)
-    ref = 2.0 * np.exp(-np.sum((pts - c[40, 30]) ** 2, axis=1) / w**2)
-    ref += np.exp(-np.sum((pts - c[55, 45]) ** 2, axis=1) / w**2)
-    # a sampled Gaussian summed by the filter: exact to the discretisation of its mass
-    np.testing.assert_allclose(rho.ravel(), ref, atol=0.02 * ref.max())
-    assert rho[40, 30] == pytest.approx(2.0 + np.exp(-np.sum((c[40, 30] - c[55, 45]) ** 2) / w**2), rel=0.02)
+    for bounds, shape in (([[0.0, 1.0], [0.0, 0.6]], (50, 40)), ([[0.0, 1.0], [0.0, 1.0], [0.0, 0.5]], (12, 10, 8))):
+        g = Grid(np.array(bounds), shape)
+        d = ContactDensity(g, w)
+        X = g.bounds[:, 0] + (g.bounds[:, 1] - g.bounds[:, 0]) * rng.random((7, g.n))
+        d.add(X[:3])
+        d.add(X[3:])
+        d.add(np.empty((0, g.n)))
+        ref = np.exp(-((g.points[:, None, :] - X[None]) ** 2).sum(axis=2) / w**2).sum(axis=1)
+        np.testing.assert_allclose(d.rho.ravel(), ref, rtol=1e-12)
+    with pytest.raises(ValueError, match="width"):
+        ContactDensity(g, 0.0)
 
 
 def test_novelty_moves_target_mass_from_touched_to_untouched_surface():
     from ergoprobe.errors import ConfigError
-    from ergoprobe.estimate.target import TargetConfig, contact_density, posterior_target
+    from ergoprobe.estimate.target import ContactDensity, TargetConfig, posterior_target
 
     g = Grid(np.array([[0.0, 1.0], [0.0, 1.0]]), (50, 50))
     P = np.full(g.shape, 0.5)
-    counts = np.zeros(g.shape)
-    counts[10, 10] = 30.0  # a spot touched 30 times
-    rho = contact_density(counts, g, 0.07)
+    density = ContactDensity(g, 0.07)
+    density.add(np.repeat(g.points.reshape(50, 50, 2)[10, 10][None], 30, axis=0))  # a spot touched 30 times
+    rho = density.rho
     plain = posterior_target(P, None, g, TargetConfig(band=None, uniform=0.0, novelty=None))
     cfg = TargetConfig(band=None, uniform=0.0, novelty=10.0)
     Phi = posterior_target(P, None, g, cfg, rho)
     # the score is divided by 1 + rho / novelty: a quarter at the spot, unchanged far from it
     assert Phi[10, 10] / Phi[40, 40] == pytest.approx(1.0 / (1.0 + rho[10, 10] / 10.0))
-    assert rho[10, 10] == pytest.approx(30.0, rel=0.02)
+    assert rho[10, 10] == pytest.approx(30.0)
     assert Phi[40, 40] > plain[40, 40]  # the mass moved away from the touched spot
     assert float(Phi.sum() * g.cell_volume) == pytest.approx(1.0)
     np.testing.assert_allclose(posterior_target(P, None, g, cfg), plain)  # no counts: the plain target

@@ -26,7 +26,7 @@ from ergoprobe.dynamics import DoubleIntegrator
 from ergoprobe.ergodic import ErgodicMemory
 from ergoprobe.estimate import FastSVM, make_estimator, normalize_density
 from ergoprobe.estimate.base import Estimator, contact_level, shape_mask, within_reach
-from ergoprobe.estimate.target import contact_density, posterior_target
+from ergoprobe.estimate.target import ContactDensity, posterior_target
 from ergoprobe.grid import Grid
 from ergoprobe.metrics import coverage, fraction_outside, per_object_metrics, shape_metrics
 from ergoprobe.metrics3d import metrics_3d
@@ -174,8 +174,8 @@ def _loop(
     surface_X: list[np.ndarray] = []  # contact readings taken while the probe was stopped
     surface_tg = np.zeros(tg.size)  # ... counted per target-grid cell
     seen_tg = np.zeros(tg.size)  # every sample the estimator received, per target-grid cell
-    hits_tg = np.zeros(tg.size)  # ... and its contact samples, for the target's novelty term
-    novelty_width = config.svm.sigma_for(n)
+    # the contact samples it received, for the target's novelty term
+    hits = ContactDensity(tg, config.svm.sigma_for(n)) if config.target.novelty is not None else None
     mode = level_mode(config, comp.estimator)
     blocked_depth = config.blocked_depth_for(n)
     level = 0.5
@@ -216,9 +216,9 @@ def _loop(
             t_e = time.perf_counter()
             batch_X, batch_y = np.array(new_X), np.array(new_y, dtype=np.int8)
             comp.estimator.partial_fit(batch_X, batch_y)
-            cells = tg.cell_index(batch_X)
-            np.add.at(seen_tg, cells, 1.0)
-            np.add.at(hits_tg, cells[batch_y == 1], 1.0)
+            np.add.at(seen_tg, tg.cell_index(batch_X), 1.0)
+            if hits is not None:
+                hits.add(batch_X[batch_y == 1])
             fed_X.append(batch_X)
             fed_y.append(batch_y)
             new_X, new_y = [], []
@@ -227,9 +227,7 @@ def _loop(
                 proba = comp.estimator.grid_proba(tg)
                 level = _level(mode, proba, surface_tg)
                 solid = shape_mask(proba, level)
-                rho = None
-                if config.target.novelty is not None:
-                    rho = contact_density(hits_tg.reshape(tg.shape), tg, novelty_width)
+                rho = None if hits is None else hits.rho
                 target = posterior_target(comp.estimator.target(tg, proba), solid, tg, config.target, rho)
             else:
                 proba, solid, target = None, empty_solid, uniform

@@ -234,7 +234,7 @@ class FastSVM:
             return self
         w0, w1 = self._weights(n0, n1)
         if exact:
-            budget = (50, 10 * max(self.V_.shape), 1e-6)
+            budget = (50, 10 * max(self.V_.shape), 1e-2)
         else:
             budget = (self.newton_steps, self.cg_steps, self.tol)
         self.newton_steps_, self.cg_steps_ = self._newton(self.C * w0, self.C * w1, *budget)

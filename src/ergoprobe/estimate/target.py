@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt, gaussian_filter
+from scipy.ndimage import distance_transform_edt
 
 from ergoprobe._types import GridValues
 from ergoprobe.estimate.base import bounding_box, normalize_density
@@ -42,8 +42,8 @@ class TargetConfig:
     novelty
         Contact count that halves the target: the score is divided by ``1 + rho / novelty``
         with ``rho(x) = sum_k exp(-|x - x_k|^2 / sigma^2)`` over the contact samples ``x_k``
-        and the estimator's kernel width ``sigma`` (:func:`contact_density`); ``None`` for
-        the paper's target.
+        the estimator received and the SVM kernel width ``sigma`` (``svm.sigma``, in 3D
+        ``svm.sigma_3d``; :class:`ContactDensity`); ``None`` for the paper's target.
     """
 
     band: float | None = 0.05
@@ -69,27 +69,38 @@ class TargetConfig:
 SCORES = ("posterior", "uncertainty", "mix")
 
 
-def contact_density(counts: GridValues, grid: Grid, width: float) -> GridValues:
-    """``rho(x) = sum_k exp(-|x - x_k|^2 / width^2)`` over samples counted per cell.
+class ContactDensity:
+    """``rho(x) = sum_k exp(-|x - x_k|^2 / width^2)`` over the contact samples ``x_k``, on a grid.
+
+    The Gaussian is separable, so a batch of ``m`` samples adds ``sum_k prod_i g_i(k)`` with
+    one ``(m, N_i)`` factor per axis: one small matrix product per update, exact at the
+    samples' own positions, whatever the number of samples already counted.
 
     Parameters
     ----------
-    counts
-        ``grid.shape`` number of contact samples in each cell.
     grid
-        The grid of ``counts``.
+        The grid whose cell centres ``rho`` is evaluated at.
     width
         Kernel width in workspace units.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``grid.shape`` kernel-weighted count at the cell centres (samples placed at their
-        cell's centre; the normalised Gaussian filter times the kernel's mass per cell).
     """
-    px = width / np.asarray(grid.spacing, dtype=float)
-    mass = float(np.prod(np.sqrt(np.pi) * px))  # sum of exp(-d^2/width^2) over the cells
-    return gaussian_filter(np.asarray(counts, dtype=float), px / np.sqrt(2.0), mode="constant", truncate=3.0) * mass
+
+    def __init__(self, grid: Grid, width: float):
+        if not (np.isfinite(width) and width > 0):
+            raise ValueError(f"width must be a positive number, got {width!r}")
+        self.grid = grid
+        self.width = float(width)
+        self.rho = np.zeros(grid.shape)
+
+    def add(self, X: np.ndarray) -> None:
+        """Count the samples ``X`` ``(m, n)``."""
+        X = np.asarray(X, dtype=float).reshape(-1, self.grid.n)
+        if X.shape[0] == 0:
+            return
+        g = [np.exp(-(((ax[None, :] - X[:, i : i + 1]) / self.width) ** 2)) for i, ax in enumerate(self.grid.axes)]
+        if self.grid.n == 2:
+            self.rho += g[0].T @ g[1]
+        else:
+            self.rho += np.einsum("mi,mj,mk->ijk", *g, optimize=True)
 
 
 def posterior_target(
@@ -112,7 +123,7 @@ def posterior_target(
     config
         Masking and mixing.
     contacts
-        ``grid.shape`` kernel-weighted contact count ``rho`` (:func:`contact_density`) for
+        ``grid.shape`` kernel-weighted contact count ``rho`` (:class:`ContactDensity`) for
         ``config.novelty``; ignored when ``None``.
 
     Returns
