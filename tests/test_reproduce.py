@@ -231,3 +231,14 @@ def test_reproduce_lists_experiments(capsys):
     text = capsys.readouterr().out
     for name in EXPERIMENTS:
         assert name in text
+
+
+def test_report_notes_state_the_default_target_and_actuator_limit():
+    from ergoprobe.config import RunConfig
+    from ergoprobe.experiments.report import GENERAL_NOTES
+
+    c = RunConfig()
+    loop = GENERAL_NOTES[1]
+    assert f"{100 * c.target.uniform:g} % uniform" in loop
+    assert f"1 + rho / {c.target.novelty:g}" in loop
+    assert f"|u| <= {c.esac.u_max:g} " in loop

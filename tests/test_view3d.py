@@ -30,6 +30,25 @@ def test_isosurface_of_a_ball_has_its_area():
     assert isosurface(phi, g, -1.0, outside=1.0) is None
 
 
+def test_drawn_surface_is_the_boundary_of_the_estimate(torus_run):
+    from ergoprobe.plot.view3d import estimate_surface, surface_field
+
+    res, _ = torus_run
+    a = res.arrays
+    field, g = surface_field(res)
+    np.testing.assert_array_equal(field > 0.5, a["est_mask"])  # the 0.5 isosurface bounds est_mask
+    P, L = np.asarray(a["est_P"], dtype=float), float(a["est_level"])
+    keep = a["est_mask"] == (P >= L)  # where the mask is the level set, the field orders as P does
+    assert np.all(np.diff(field[keep][np.argsort(P[keep], kind="stable")]) >= -1e-12)
+    v, _ = estimate_surface(res)
+    # the vertices lie on the estimate's boundary: within a cell of both a solid and a free cell
+    from scipy.ndimage import binary_dilation, binary_erosion
+
+    m = a["est_mask"]
+    boundary = binary_dilation(m, iterations=2) & ~binary_erosion(m, iterations=2)
+    assert boundary.reshape(-1)[g.cell_index(v)].all()
+
+
 def test_png_report_figure(torus_run, tmp_path):
     from ergoprobe.plot.view3d import plot_view3d
 

@@ -49,7 +49,8 @@ class ESACConfig:
     alpha_d
         Desired sensitivity of the cost to the action (negative).
     u_max
-        Actuator limit.
+        Actuator limit (the paper gives none). At 6 the probe reaches the clover's lobe tips
+        within a 30 s run, at 4 it leaves some untouched (measured in the README).
     saturation
         ``"norm"`` scales ``u*`` into the ball ``|u| <= u_max`` (keeps the action's direction);
         ``"box"`` clips each component to ``[-u_max, u_max]``.

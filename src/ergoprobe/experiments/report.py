@@ -20,8 +20,11 @@ GENERAL_NOTES = (
     "Our loop differs from the paper where the paper is silent (see the README, 'What the loop does'): the probe "
     "cannot enter an object (partially elastic contact), a stopped step adds a contact sample just ahead of the "
     "probe, the estimated solid has its enclosed holes filled, the target density keeps the posterior on the "
-    "reachable side and in a thin band inside the estimate and mixes in 30 % uniform density, and the default "
-    "estimator is a bounded-cost SVM + Platt fit instead of scikit-learn's SVC refitted on every sample.",
+    "reachable side and in a thin band inside the estimate, divides it by 1 + rho / 10 where rho counts the "
+    "contacts within a kernel width (surface touched often yields to surface not touched yet) and mixes in "
+    "20 % uniform density, the actuator limit is |u| <= 6 "
+    "(the paper gives none), and the default estimator is a bounded-cost SVM + Platt fit instead of "
+    "scikit-learn's SVC refitted on every sample.",
     "A run is the same bit for bit for the same seed and the same number of BLAS threads; reproduce simulates "
     "on one thread per run, so `ergoprobe run` (threaded BLAS) can differ after some seconds from the same run "
     "here (differences of 1e-17 grow in the closed loop), which changes the final metrics in the second or third "

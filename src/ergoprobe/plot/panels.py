@@ -96,7 +96,7 @@ def legend_handles(contacts: bool = False) -> list[Line2D]:
     """Legend entries of :func:`snapshot_panel`."""
     h = [
         Line2D([], [], color=TRUE, lw=2, label="true shape"),
-        Line2D([], [], color=EST, lw=1.5, label="estimate (P >= 0.5)"),
+        Line2D([], [], color=EST, lw=1.5, label="estimate (P >= level)"),
         Line2D([], [], color=TRAJ, lw=1, marker="s", mec="k", ms=5, label="trajectory (window start)"),
         Line2D([], [], color=TRAJ, lw=0, marker="o", mec="k", ms=5, label="probe at snapshot"),
     ]

@@ -1,8 +1,8 @@
 """Views of a 3D run: a PNG report figure (matplotlib) and a self-contained interactive HTML
 file (plotly, the JavaScript embedded: it opens without network access).
 
-Both show the trajectory, the true surface and the estimated surface, the isosurface
-``P(y=1|x) = 0.5`` of the posterior on the evaluation grid (marching cubes, scikit-image).
+Both show the trajectory, the true surface and the estimated surface, the boundary of the
+run's estimate ``{P(y=1|x) >= level}`` on the evaluation grid (marching cubes, scikit-image).
 The PNG adds three axis-aligned slices of the posterior through the objects' centre and
 the IoU and Gamma over time, in the layout of the paper's Fig. torus. Reads a saved
 :class:`RunResult`. Depends on matplotlib; plotly and scikit-image are the optional extra
@@ -103,12 +103,31 @@ def estimate_field(result: RunResult) -> tuple[np.ndarray, Grid]:
     grid = Grid(scene_bounds, tuple(result.config["eval_grid"]))
     P = np.asarray(a["est_P"], dtype=float)
     mask = np.asarray(a["est_mask"], dtype=bool)
-    return np.where(mask & (P < 0.5), 1.0, P), grid
+    return np.where(mask & (P < _level(result)), 1.0, P), grid
+
+
+def _level(result: RunResult) -> float:
+    """The run's estimate level (0.5 for results saved before it was recorded)."""
+    return float(result.arrays["est_level"]) if "est_level" in result.arrays else 0.5
+
+
+def surface_field(result: RunResult) -> tuple[np.ndarray, Grid]:
+    """A field on the evaluation grid whose ``0.5`` isosurface is the boundary of the run's
+    estimate ``est_mask``: the posterior mapped piecewise linearly so that the run's level
+    ``est_level`` goes to 0.5 (0 and 1 stay), pushed to the estimate's side where the
+    estimate differs from ``{P >= level}`` (filled cavities, solid kept near samples only)."""
+    a = result.arrays
+    field, grid = estimate_field(result)
+    L = float(np.clip(_level(result), 1e-6, 1.0 - 1e-6))
+    f = np.where(field < L, 0.5 * field / L, 0.5 + 0.5 * (field - L) / (1.0 - L))
+    mask = np.asarray(a["est_mask"], dtype=bool)
+    eps = 1e-3
+    return np.where(mask, np.maximum(f, 0.5 + eps), np.minimum(f, 0.5 - eps)), grid
 
 
 def estimate_surface(result: RunResult, step: int = 1) -> Surface | None:
-    """The estimated surface ``P(y=1|x) = 0.5`` (enclosed cavities filled)."""
-    field, grid = estimate_field(result)
+    """The boundary of the estimated solid ``est_mask`` (see :func:`surface_field`)."""
+    field, grid = surface_field(result)
     return isosurface(field, grid, 0.5, outside=0.0, step=step)
 
 
@@ -200,7 +219,8 @@ def plot_view3d(result: RunResult, path: str | Path | None = None):
     pos = a["x"][:, :3]
     contacts = a["sample_pos"][a["y"] == 1]
     true_s = true_surface(scene, cells=48)
-    small = zoom(field, 0.5, order=1) if min(grid.shape) >= 32 else field
+    surf = surface_field(result)[0]
+    small = zoom(surf, 0.5, order=1) if min(grid.shape) >= 32 else surf
     small_grid = Grid(grid.bounds, small.shape)
     est_s = isosurface(small, small_grid, 0.5, outside=0.0)
 
@@ -215,7 +235,7 @@ def plot_view3d(result: RunResult, path: str | Path | None = None):
     _draw_surface(ax, est_s, color=EST_3D, alpha=0.7, linewidth=0, shade=True)
     if len(contacts):
         ax.scatter(contacts[:, 0], contacts[:, 1], contacts[:, 2], s=4, c="k", depthshade=False)
-    _style3d(ax, scene, "estimate P(contact | x) = 0.5 (orange), contacts (black)")
+    _style3d(ax, scene, f"estimate P(contact | x) >= {_level(result):.2f} (orange), contacts (black)")
     ax = fig.add_subplot(gs[0, 2])
     ax.plot(a["snap_t"], a["snap_iou"], color="tab:blue", lw=1.5, label="volume IoU")
     ax.set_ylim(0, 1)
@@ -293,7 +313,7 @@ def figure_html(result: RunResult, max_points: int = 20000) -> Any:
         traces.append(_mesh3d(go, true_s, "true surface", "limegreen", 0.35))
     est_s = estimate_surface(result)
     if est_s is not None:
-        traces.append(_mesh3d(go, est_s, "estimate P = 0.5", "darkorange", 0.6))
+        traces.append(_mesh3d(go, est_s, "estimate", "darkorange", 0.6))
     pos = a["x"][:, :3]
     stride = max(1, len(pos) // max_points)
     traces.append(
