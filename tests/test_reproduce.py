@@ -151,9 +151,10 @@ EXPECTED = (
 )
 
 
-def test_reproduce_end_to_end_on_tiny_runs(tmp_path, capsys):
+def test_reproduce_quick_end_to_end(tmp_path, capsys):
+    """``ergoprobe reproduce --quick``, exactly as documented (about a minute on 2 cores)."""
     out = tmp_path / "rep"
-    args = ["reproduce", "--quick", "--duration", "1.5", "--seeds", "1", "--jobs", "1", "--out", str(out), "--quiet"]
+    args = ["reproduce", "--quick", "--jobs", "2", "--out", str(out), "--quiet"]
     assert main(args) == 0
     assert "claims hold" in capsys.readouterr().out
     for name in (*EXPECTED, "table_area_error.md", "table_geer_vs_esac.md", "report.md"):
@@ -162,7 +163,8 @@ def test_reproduce_end_to_end_on_tiny_runs(tmp_path, capsys):
     for name in EXPECTED:
         assert f"]({name})" in report
     assert "| claim | paper | ours | value | test | holds? |" in report
-    assert f"ergoprobe {ep.__version__}" in report and "reproduce --quick --duration 1.5" in report
+    assert f"ergoprobe {ep.__version__}" in report and "reproduce --quick --jobs 2" in report
+    assert "mode: quick" in report
     # every claim's verdict is its test applied to its value
     n = 0
     for name in EXPERIMENTS:
@@ -175,24 +177,27 @@ def test_reproduce_end_to_end_on_tiny_runs(tmp_path, capsys):
     assert f"of {n} claims hold" in report
     # the table's median is the median of the saved runs
     table = json.loads((out / "results" / "area_table.json").read_text())["numbers"]
-    m = json.loads((out / "runs" / "circle-rs-0" / "metrics.json").read_text())
-    assert table["circle"]["clean"]["area_error"]["median"] == pytest.approx(m["area_error"])
-    assert f"{100 * m['area_error']:.1f} %" in (out / "table_area_error.md").read_text()
-    # the comparison's table is its trials': one trial (--seeds 1) per controller, 1.5 s
+    ae = [json.loads((out / "runs" / f"circle-rs-{i}" / "metrics.json").read_text())["area_error"] for i in range(3)]
+    assert not (out / "runs" / "circle-rs-3").exists()  # --quick: 3 seeds
+    assert table["circle"]["clean"]["area_error"]["median"] == pytest.approx(float(np.median(ae)))
+    assert f"{100 * float(np.median(ae)):.1f} %" in (out / "table_area_error.md").read_text()
+    # the comparison's table is its trials': three trials per controller, 10 s
     cmp_ = json.loads((out / "results" / "geer_vs_esac.json").read_text())["numbers"]
     trials = list(csv.DictReader((out / cmp_["dir"] / "trials.csv").open()))
-    assert [r["controller"] for r in trials] == ["esac", "geer"] and cmp_["duration_s"] == 1.5
-    for r in trials:
-        s = cmp_["summary"][r["controller"]]
-        assert s["n_trials"] == 1 and s["median_iou"] == pytest.approx(float(r["iou"]))
-        assert cmp_["max_n_detected"][r["controller"]] == int(r["n_detected"])
-    assert "| esac | 1 |" in (out / "table_geer_vs_esac.md").read_text()
+    assert sorted(r["controller"] for r in trials) == ["esac"] * 3 + ["geer"] * 3 and cmp_["duration_s"] == 10.0
+    for ctrl in ("esac", "geer"):
+        rows = [r for r in trials if r["controller"] == ctrl]
+        s = cmp_["summary"][ctrl]
+        ious = [float(r["iou"]) for r in rows]
+        assert s["n_trials"] == 3 and s["median_iou"] == pytest.approx(float(np.median(ious)))
+        assert cmp_["max_n_detected"][ctrl] == max(int(r["n_detected"]) for r in rows)
+    assert "| esac | 3 |" in (out / "table_geer_vs_esac.md").read_text()
     gp = json.loads((out / "results" / "gp_svm.json").read_text())["numbers"]
     saved = json.loads((out / "gp_svm.json").read_text())["metrics"]
     assert gp["metrics"] == saved and set(saved) == {"circle", "triangle", "clover"}
     assert gp["median_iou"]["gp"] == pytest.approx(float(np.median([m["gp"]["iou"] for m in saved.values()])))
     # rerunning reuses every finished run, trial and GP/SVM run
-    cfg = ExperimentConfig(out=out, quick=True, duration=1.5, seeds=1, jobs=1, verbose=False)
+    cfg = ExperimentConfig(out=out, quick=True, jobs=1, verbose=False)
     specs = [s for n_ in EXPERIMENTS if hasattr(get(n_), "plan") for s in get(n_).plan(cfg)]
     stats = execute(specs, cfg.runs_dir, 1, verbose=False)
     assert stats["simulated"] == 0 and stats["reused"] == len({s.key for s in specs})
@@ -203,8 +208,8 @@ def test_reproduce_end_to_end_on_tiny_runs(tmp_path, capsys):
     longer = gp_svm_config(ExperimentConfig(out=out, duration=2.0, seeds=1))
     assert reusable_summary(longer, identity(longer)) is None
     # trials of another run configuration are a stale cache: dropped, to be simulated again
-    other = ExperimentConfig(out=out, duration=1.5, seeds=1, base=ep.RunConfig(noise=0.01))
-    assert drop_stale_trials(compare_config(other)) == 2
+    other = ExperimentConfig(out=out, quick=True, base=ep.RunConfig(noise=0.01))
+    assert drop_stale_trials(compare_config(other)) == 6
     assert not list((out / cmp_["dir"] / "trials").glob("*/trial-*.json"))
 
 
