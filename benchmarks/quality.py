@@ -8,6 +8,7 @@ a table and writes JSON. Runs are saved under ``--out`` and reused on a second c
 
     python benchmarks/quality.py                          # default vs the paper's level, 10 starts
     python benchmarks/quality.py --variant k15 '{"K": 15}' --seeds 20 --jobs 2
+    python benchmarks/quality.py --shapes clover --errors docs/img   # + where each start errs
 
 Each variant is a name and a JSON mapping of ``RunConfig`` keys laid over the defaults.
 """
@@ -23,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ergoprobe.config import config_from_dict
-from ergoprobe.experiments.runs import RunSpec, execute, load_metrics, random_start
+from ergoprobe.experiments.runs import RunSpec, execute, load_metrics, load_result, random_start
 from ergoprobe.record import atomic_write_json
 from ergoprobe.world.scene import load_scene
 
@@ -48,6 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path("runs/quality"))
     ap.add_argument("--json", type=Path, default=Path("quality.json"))
+    ap.add_argument("--errors", type=Path, metavar="DIR", help="also draw errors_<variant>_<shape>.png of the starts")
     a = ap.parse_args(argv)
     variants = {n: json.loads(j) for n, j in a.variant} if a.variant else DEFAULT_VARIANTS
     shapes = a.shapes.split(",")
@@ -77,6 +79,14 @@ def main(argv: list[str] | None = None) -> int:
             f"| {v} | {s} | {row['own_iou']:.3f} | {row['iou_median']:.3f} [{row['iou_min']:.3f}, "
             f"{row['iou_max']:.3f}] | {100 * row['area_error_median']:.1f} % |"
         )
+    if a.errors is not None:
+        from ergoprobe.plot.errors import plot_error_maps
+
+        a.errors.mkdir(parents=True, exist_ok=True)
+        for (v, s), (_, rs) in plan.items():
+            path = a.errors / f"errors_{v}_{s}.png"
+            plot_error_maps([load_result(r, a.out) for r in rs], [f"start {r.seed}" for r in rs], path)
+            print(f"wrote {path}", file=sys.stderr)
     results["wall_s"] = time.perf_counter() - t0
     atomic_write_json(a.json, results)
     print(f"\n{results['wall_s']:.0f} s wall -> {a.json}", file=sys.stderr)

@@ -62,3 +62,17 @@ def test_quality_benchmark_runs_and_reuses_its_runs(tmp_path, capsys):
     # a second call finds every run finished and gives the same numbers
     assert quality.main([*args, "--json", str(tmp_path / "q2.json")]) == 0
     assert json.loads((tmp_path / "q2.json").read_text())["shapes"] == out["shapes"]
+    # the error maps: one panel per start, colours counting the cells of each case
+    from ergoprobe.experiments.runs import load_result
+    from ergoprobe.plot.errors import COLOURS, error_image
+    from ergoprobe.world.scene import load_scene
+
+    assert quality.main([*args, "--json", str(tmp_path / "q3.json"), "--errors", str(tmp_path / "img")]) == 0
+    assert (tmp_path / "img" / "errors_fine_circle.png").stat().st_size > 10_000
+    _, rs = quality.specs_for("fine", {"estimate_level": 0.5}, "circle", 2, 2.0)
+    res = load_result(rs[0], tmp_path / "runs")
+    img, grid = error_image(res)
+    est = res.arrays["est_mask"]
+    true = (load_scene("circle").sdf(grid.points) <= 0).reshape(grid.shape)
+    assert np.count_nonzero(np.all(img == COLOURS["extra"], axis=2)) == np.count_nonzero(est & ~true)
+    assert np.count_nonzero(np.all(img == COLOURS["missed"], axis=2)) == np.count_nonzero(~est & true)
