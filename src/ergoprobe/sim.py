@@ -216,7 +216,7 @@ def _loop(
             t_e = time.perf_counter()
             batch_X, batch_y = np.array(new_X), np.array(new_y, dtype=np.int8)
             comp.estimator.partial_fit(batch_X, batch_y)
-            np.add.at(seen_tg, tg.cell_index(batch_X), 1.0)
+            seen_tg += _cell_counts(tg, batch_X)
             if hits is not None:
                 hits.add(batch_X[batch_y == 1])
             fed_X.append(batch_X)

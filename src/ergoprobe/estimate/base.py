@@ -131,11 +131,11 @@ def bounding_box(mask: np.ndarray, pad: int = 1) -> tuple[slice, ...] | None:
     return tuple(out)
 
 
-def estimate_mask(estimator: Estimator, grid: Grid, level: float = 0.5) -> np.ndarray:
-    """The estimator's solid on ``grid``: ``{P(y=1|x) >= level}``, holes filled; empty if unfitted."""
+def estimate_mask(estimator: Estimator, grid: Grid) -> np.ndarray:
+    """The estimator's solid on ``grid``: ``{P(y=1|x) >= 0.5}``, holes filled; empty if unfitted."""
     if not estimator.fitted_:
         return np.zeros(grid.shape, dtype=bool)
-    return shape_mask(estimator.grid_proba(grid), level)
+    return shape_mask(estimator.grid_proba(grid), 0.5)
 
 
 #: Range the contact-anchored level is kept in. The sliding bias only lowers the posterior

@@ -6,6 +6,7 @@ green, estimate white (black is lost on the red interior). Depends on matplotlib
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import matplotlib
@@ -92,3 +93,12 @@ def style_axes(ax: plt.Axes, scene: Scene, title: str | None = None) -> None:
 def snapshot_index(snap_t: np.ndarray, t: float) -> int:
     """Index of the last snapshot at or before ``t``."""
     return int(max(0, np.searchsorted(snap_t, t + 1e-9) - 1))
+
+
+def save_png(fig: plt.Figure, path: str | Path, dpi: int = 110) -> Path:
+    """Write ``fig`` to ``path`` atomically (a temporary file beside it, then a rename)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=dpi)
+    tmp.replace(path)
+    return path

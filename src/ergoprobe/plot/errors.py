@@ -16,7 +16,7 @@ import numpy as np
 from matplotlib.patches import Patch
 
 from ergoprobe.grid import Grid
-from ergoprobe.plot.common import TRUE, draw_true, plt, scene_of, style_axes
+from ergoprobe.plot.common import TRUE, draw_true, plt, save_png, scene_of, style_axes
 from ergoprobe.record import RunResult
 
 #: RGB of the four cases: true positive, extra (false positive), missed, free.
@@ -92,8 +92,5 @@ def plot_error_maps(
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     if path is not None:
-        path = Path(path)
-        tmp = path.with_name(f".{path.stem}.tmp.png")
-        fig.savefig(tmp, dpi=90)
-        tmp.replace(path)
+        save_png(fig, path, dpi=90)
     return fig

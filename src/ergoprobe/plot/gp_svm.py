@@ -19,6 +19,7 @@ from ergoprobe.plot.common import (
     draw_posterior,
     draw_true,
     plt,
+    save_png,
     scene_of,
     style_axes,
     true_phi,
@@ -100,9 +101,6 @@ def plot_gp_svm(runs: Mapping[str, Mapping[str, RunResult]], path: str | Path | 
     fig.suptitle("eSAC with two shape representations: GP (uncertainty target) and SVM (posterior target)", fontsize=10)
     if path is None:
         return fig
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    save_png(fig, path)
     plt.close(fig)
-    tmp.replace(path)
-    return path
+    return Path(path)
