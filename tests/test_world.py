@@ -364,7 +364,7 @@ def test_every_builtin_loads(name):
 @pytest.mark.parametrize("name", sorted(BUILTIN_SCENES))
 def test_steps_into_objects_never_penetrate(name):
     sc = BUILTIN_SCENES[name]
-    cm = ContactModel(sc)
+    cm = ContactModel(sc, walls=True, restitution=0.0)
     rng = np.random.default_rng(sum(map(ord, name)))
     lo, hi = sc.bounds[:, 0], sc.bounds[:, 1]
     pts = lo + rng.random((40000, sc.dim)) * (hi - lo)
@@ -400,7 +400,7 @@ def test_steps_into_objects_never_penetrate(name):
 
 def test_step_across_a_corner_is_stopped():
     sc = BUILTIN_SCENES["square"]  # corner at (0.35, 0.35)
-    cm = ContactModel(sc)
+    cm = ContactModel(sc, walls=True, restitution=0.0)
     p0, p1 = np.array([0.345, 0.36]), np.array([0.36, 0.345])
     assert cm.phi(p0) > 0 and cm.phi(p1) > 0 and cm.phi(0.5 * (p0 + p1)) < 0
     res = cm.resolve(p0, p1, (p1 - p0) / 0.01)
@@ -409,7 +409,7 @@ def test_step_across_a_corner_is_stopped():
 
 def test_step_in_free_space_is_unchanged():
     sc = BUILTIN_SCENES["circle"]
-    cm = ContactModel(sc)
+    cm = ContactModel(sc, walls=True, restitution=0.0)
     res = cm.resolve(np.array([0.1, 0.1]), np.array([0.12, 0.11]), np.array([2.0, 1.0]))
     assert not res.contact and not res.wall
     np.testing.assert_array_equal(res.p, [0.12, 0.11])
@@ -418,24 +418,24 @@ def test_step_in_free_space_is_unchanged():
 
 def test_contact_stops_at_surface_and_slides():
     sc = BUILTIN_SCENES["square"]  # 0.3 x 0.3 box centred at (0.5, 0.5): faces at 0.35 and 0.65
-    cm = ContactModel(sc)
+    cm = ContactModel(sc, walls=True, restitution=0.0)
     res = cm.resolve(np.array([0.3, 0.5]), np.array([0.4, 0.55]), np.array([10.0, 5.0]))
     assert res.contact
     # frictionless: the tangential part of the step survives, the normal part stops at x = 0.35
     np.testing.assert_allclose(res.p, [0.35, 0.55], atol=1e-9)
     np.testing.assert_allclose(res.v, [0.0, 5.0], atol=1e-6)
-    elastic = ContactModel(sc, restitution=1.0).resolve(
+    elastic = ContactModel(sc, walls=True, restitution=1.0).resolve(
         np.array([0.3, 0.5]), np.array([0.4, 0.5]), np.array([10.0, 0.0])
     )
     np.testing.assert_allclose(elastic.v, [-10.0, 0.0], atol=1e-5)
     with pytest.raises(ConfigError):
-        ContactModel(sc, restitution=1.5)
+        ContactModel(sc, walls=True, restitution=1.5)
 
 
 @pytest.mark.parametrize("name", ["circle", "sine", "torus"])
 def test_wall_clamp_keeps_positions_in_bounds(name):
     sc = BUILTIN_SCENES[name]
-    cm = ContactModel(sc)
+    cm = ContactModel(sc, walls=True, restitution=0.0)
     rng = np.random.default_rng(7)
     lo, hi = sc.bounds[:, 0], sc.bounds[:, 1]
     n_wall = 0
@@ -459,7 +459,7 @@ def test_wall_clamp_keeps_positions_in_bounds(name):
                 np.testing.assert_array_equal(res.v[keep], v[keep])
     assert n_wall > 50
     # without walls the clamp is off
-    free = ContactModel(sc, walls=False)
+    free = ContactModel(sc, walls=False, restitution=0.0)
     p0 = sc.start.copy()
     res = free.resolve(p0, p0 - 1.0, -np.ones(sc.dim))
     assert not res.wall and np.all(res.p < lo)

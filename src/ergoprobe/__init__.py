@@ -14,10 +14,14 @@ from ergoprobe.dynamics import DoubleIntegrator, SingleIntegrator
 from ergoprobe.ergodic import ErgodicMemory, ergodic_metric
 from ergoprobe.errors import ConfigError
 from ergoprobe.estimate import FastSVM, PaperSVM
+from ergoprobe.explorer import Estimate, Explorer
 from ergoprobe.grid import Grid
 from ergoprobe.record import RunResult
+from ergoprobe.recorder import Recorder
+from ergoprobe.registry import register_controller, register_estimator, register_world
 from ergoprobe.sim import build, simulate
 from ergoprobe.world import BUILTIN_SCENES, Scene, load_scene
+from ergoprobe.worlds import PointProbe, Reading, ReplayWorld, World
 
 __all__ = [
     "BUILTIN_SCENES",
@@ -29,22 +33,32 @@ __all__ = [
     "DoubleIntegrator",
     "ESACConfig",
     "ErgodicMemory",
+    "Estimate",
     "EstimatorConfig",
+    "Explorer",
     "FastSVM",
     "FourierBasis",
     "Grid",
     "Lawnmower",
     "Observation",
     "PaperSVM",
+    "PointProbe",
     "RandomWaypoints",
+    "Reading",
+    "Recorder",
+    "ReplayWorld",
     "RunConfig",
     "RunResult",
     "Scene",
     "SingleIntegrator",
+    "World",
     "__version__",
     "build",
     "ergodic_metric",
     "load_config",
     "load_scene",
+    "register_controller",
+    "register_estimator",
+    "register_world",
     "simulate",
 ]

@@ -1,7 +1,9 @@
 """Run configuration: frozen dataclasses, validated at construction, loadable from
-TOML/YAML/JSON with unknown keys rejected by name.
+TOML/YAML/JSON with unknown keys rejected by name. :class:`RunConfig` is the single source
+of every default; each component's settings are the dataclass registered with it
+(:mod:`ergoprobe.registry`), held as the sub-table of that name.
 
-Depends on :mod:`ergoprobe.control.esac` for the controller parameters.
+Depends on the component modules for their settings dataclasses.
 """
 
 from __future__ import annotations
@@ -16,66 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from ergoprobe.control.baselines import BASELINES
 from ergoprobe.control.esac import ESACConfig
 from ergoprobe.control.tracking import BaselineConfig
 from ergoprobe.errors import ConfigError
+from ergoprobe.estimate import EstimatorConfig
 from ergoprobe.estimate.gp import GPConfig
 from ergoprobe.estimate.target import TargetConfig
-
-CONTROLLERS = ("esac", *BASELINES)
-#: 3D estimator defaults (tuned on the torus, see the README); 2D keeps ``sigma`` and ``cell``.
-SIGMA_3D = 0.12
-CELL_3D = 0.02
-ESTIMATORS = ("svm", "svm-paper", "gp")
-
-
-@dataclass(frozen=True)
-class EstimatorConfig:
-    """Shape-estimator parameters.
-
-    Attributes
-    ----------
-    sigma
-        RBF kernel width of eq. 11 in workspace units.
-    C
-        SVM box constraint.
-    cell
-        Training-grid cell side of the fast estimator (workspace units).
-    weight
-        How the fast estimator weighs a cell's samples: ``count``, ``balanced``, ``sqrt`` or ``one``
-        (see :class:`ergoprobe.estimate.svm.FastSVM`).
-    sigma_3d, cell_3d
-        The same in 3D scenes (``None``: as in 2D). 3D gets fewer samples per unit of
-        surface in the same time, so a wider kernel spreads each contact further along it.
-    """
-
-    sigma: float = 0.07
-    C: float = 10.0
-    cell: float = 0.0075
-    weight: str = "count"
-    sigma_3d: float | None = SIGMA_3D
-    cell_3d: float | None = CELL_3D
-
-    def __post_init__(self) -> None:
-        for name in ("sigma", "C", "cell", "sigma_3d", "cell_3d"):
-            v = getattr(self, name)
-            if v is None and name.endswith("_3d"):
-                continue
-            if isinstance(v, bool) or not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
-                raise ConfigError(f"must be a positive number, got {v!r}", key=f"svm.{name}")
-        from ergoprobe.estimate.svm import WEIGHTS
-
-        if self.weight not in WEIGHTS:
-            raise ConfigError(f"must be one of {', '.join(WEIGHTS)}, got {self.weight!r}", key="svm.weight")
-
-    def sigma_for(self, dim: int) -> float:
-        """Kernel width in a ``dim``-dimensional scene."""
-        return self.sigma_3d if dim == 3 and self.sigma_3d is not None else self.sigma
-
-    def cell_for(self, dim: int) -> float:
-        """Deduplication cell side in a ``dim``-dimensional scene."""
-        return self.cell_3d if dim == 3 and self.cell_3d is not None else self.cell
+from ergoprobe.registry import CONTROLLERS, ESTIMATORS, WORLDS
+from ergoprobe.worlds.point import PointConfig
 
 
 @dataclass(frozen=True)
@@ -131,8 +81,15 @@ class RunConfig:
         Seconds between saved estimate snapshots.
     threads
         BLAS threads inside the loop (its matrix products are small: one is fastest).
-    controller, estimator
-        Names (see ``CONTROLLERS``, ``ESTIMATORS``).
+    controller, estimator, world
+        Registered names (:data:`ergoprobe.registry.CONTROLLERS`, ``ESTIMATORS``, ``WORLDS``).
+    esac, svm, target, gp, point
+        Settings of eSAC, the SVM estimators, the target density, the GP estimator and the
+        simulated point probe.
+    extra
+        Settings of components registered outside ergoprobe, by sub-table name (see
+        :meth:`settings`); filled from a configuration file's unknown-to-ergoprobe tables
+        that a registered component claims.
     baselines
         Parameters of the baseline controllers; they share eSAC's actuator limits
         ``esac.u_max`` and ``esac.saturation``.
@@ -167,6 +124,9 @@ class RunConfig:
     estimate_level: str | float = "auto"
     threads: int = 1
     baselines: BaselineConfig = field(default_factory=BaselineConfig)
+    world: str = "point"
+    point: PointConfig = field(default_factory=PointConfig)
+    extra: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         def positive(name: str) -> None:
@@ -201,16 +161,22 @@ class RunConfig:
             isinstance(lev, bool) or not isinstance(lev, int | float) or not 0.0 < lev < 1.0
         ):
             raise ConfigError(f'must be "auto", "contacts" or a number in (0, 1), got {lev!r}', key="estimate_level")
-        if self.controller not in CONTROLLERS:
-            raise ConfigError(
-                f"unknown controller {self.controller!r}; allowed: {', '.join(CONTROLLERS)}", key="controller"
-            )
-        if self.estimator not in ESTIMATORS:
-            raise ConfigError(
-                f"unknown estimator {self.estimator!r}; allowed: {', '.join(ESTIMATORS)}", key="estimator"
-            )
-        if abs(self.esac.dt - self.dt) > 1e-12:
-            object.__setattr__(self, "esac", dataclasses.replace(self.esac, dt=self.dt))
+        for reg, name in ((CONTROLLERS, self.controller), (ESTIMATORS, self.estimator), (WORLDS, self.world)):
+            reg.get(name)  # an unknown name is a ConfigError listing the registered ones
+        if self.dt > self.esac.T:
+            raise ConfigError(f"must be at most esac.T = {self.esac.T}, got {self.dt}", key="dt")
+
+    def settings(self, key: str) -> Any:
+        """The settings sub-table ``key``: a field of this class, a table in :attr:`extra`, or
+        the defaults of the component registered with that table."""
+        if key in _FIELDS:
+            return getattr(self, key)
+        if key in self.extra:
+            return self.extra[key]
+        tables = _tables()
+        if key not in tables:
+            raise ConfigError(f"no settings table; known: {', '.join(sorted(tables))}", key=key)
+        return tables[key]()
 
     @property
     def steps(self) -> int:
@@ -243,29 +209,40 @@ class RunConfig:
         return dataclasses.replace(self, **changes)
 
 
+_FIELDS = frozenset(f.name for f in dataclasses.fields(RunConfig))
+
+
+def _tables() -> dict[str, type]:
+    """Sub-table name -> settings class: RunConfig's own, then every registered component's."""
+    own = {f.name: type(getattr(_DEFAULT, f.name)) for f in dataclasses.fields(RunConfig)}
+    tables = {k: v for k, v in own.items() if dataclasses.is_dataclass(v)}
+    for reg in (CONTROLLERS, ESTIMATORS, WORLDS):
+        for k, v in reg.tables().items():
+            tables.setdefault(k, v)
+    return tables
+
+
 def _build(cls: type, data: Mapping[str, Any], source: str, prefix: str = "") -> Any:
     if not isinstance(data, Mapping):
         raise ConfigError(f"must be a mapping, got {data!r}", source=source, key=prefix.rstrip(".") or None)
     fields = {f.name: f for f in dataclasses.fields(cls)}
+    tables = _tables() if cls is RunConfig else {}
     kwargs: dict[str, Any] = {}
+    extra: dict[str, Any] = {}
     for key, val in data.items():
-        if key not in fields:
-            raise ConfigError(f"unknown key; allowed: {', '.join(fields)}", source=source, key=prefix + str(key))
-        sub = (
-            {
-                "esac": ESACConfig,
-                "svm": EstimatorConfig,
-                "target": TargetConfig,
-                "baselines": BaselineConfig,
-                "gp": GPConfig,
-            }.get(key)
-            if cls is RunConfig
-            else None
-        )
-        if sub is not None:
-            kwargs[key] = _build(sub, val, source, prefix + key + ".")
+        if key == "extra" or (key not in fields and key not in tables):
+            allowed = [f for f in fields if f != "extra"] + [t for t in tables if t not in fields]
+            raise ConfigError(f"unknown key; allowed: {', '.join(allowed)}", source=source, key=prefix + str(key))
+        if key in tables:
+            built = _build(tables[key], val, source, prefix + key + ".")
+            if key in fields:
+                kwargs[key] = built
+            else:
+                extra[key] = built
         else:
             kwargs[key] = tuple(val) if isinstance(val, list) else val
+    if extra:
+        kwargs["extra"] = extra
     try:
         return cls(**kwargs)
     except ConfigError as exc:
@@ -275,6 +252,9 @@ def _build(cls: type, data: Mapping[str, Any], source: str, prefix: str = "") ->
         raise ConfigError(exc.message, source=source, key=key) from None
     except TypeError as exc:
         raise ConfigError(str(exc), source=source) from None
+
+
+_DEFAULT = RunConfig()
 
 
 def config_from_dict(data: Mapping[str, Any], source: str = "config") -> RunConfig:

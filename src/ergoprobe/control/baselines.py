@@ -1,11 +1,13 @@
-"""The baseline controllers by name: ``geer``, ``smc``, ``lawnmower``, ``random``.
+"""The baseline controllers registered by name: ``geer``, ``smc``, ``lawnmower``, ``random``.
 
-Each is built with the actuator limits of eSAC (``esac.u_max``, ``esac.saturation``) and
-the parameters of :class:`~ergoprobe.control.tracking.BaselineConfig`.
-Depends on the controller modules.
+Each is built with the actuator limits of eSAC (``esac.u_max``, ``esac.saturation``), so a
+comparison holds the control authority fixed, and with the shared ``baselines`` settings
+(:class:`~ergoprobe.control.tracking.BaselineConfig`). Depends on the controller modules.
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 from ergoprobe.basis import FourierBasis
 from ergoprobe.control.base import Controller
@@ -14,24 +16,36 @@ from ergoprobe.control.geer import GEER
 from ergoprobe.control.smc import SMC
 from ergoprobe.control.tracking import BaselineConfig
 from ergoprobe.dynamics import ControlAffine
-from ergoprobe.errors import ConfigError
+from ergoprobe.registry import register_controller
 
-BASELINES = ("geer", "smc", "lawnmower", "random")
+if TYPE_CHECKING:
+    from ergoprobe.config import RunConfig
 
 
-def make_baseline(
-    name: str,
-    dynamics: ControlAffine,
-    basis: FourierBasis,
-    config: BaselineConfig,
-    u_max: float,
-    saturation: str,
-    dt: float,
-) -> Controller:
-    """A baseline controller by name, under the given actuator limits."""
-    if name == "smc":
-        return SMC(dynamics, basis, config, u_max, saturation, dt)
-    table = {"geer": GEER, "lawnmower": Lawnmower, "random": RandomWaypoints}
-    if name not in table:
-        raise ConfigError(f"unknown controller {name!r}; allowed: esac, {', '.join(BASELINES)}", key="controller")
-    return table[name](dynamics, basis.bounds, config, u_max, saturation, dt)
+def _limits(config: RunConfig) -> dict:
+    e = config.settings("esac")
+    return {"u_max": e.u_max, "saturation": e.saturation, "dt": config.dt}
+
+
+@register_controller("geer", settings=BaselineConfig, key="baselines")
+def make_geer(dynamics: ControlAffine, basis: FourierBasis, config: RunConfig) -> Controller:
+    """The paper's greedy expected entropy reduction baseline."""
+    return GEER(dynamics, basis.bounds, config.settings("baselines"), **_limits(config))
+
+
+@register_controller("smc", settings=BaselineConfig, key="baselines")
+def make_smc(dynamics: ControlAffine, basis: FourierBasis, config: RunConfig) -> Controller:
+    """Spectral multiscale coverage on the same basis and target."""
+    return SMC(dynamics, basis, config.settings("baselines"), **_limits(config))
+
+
+@register_controller("lawnmower", settings=BaselineConfig, key="baselines")
+def make_lawnmower(dynamics: ControlAffine, basis: FourierBasis, config: RunConfig) -> Controller:
+    """A boustrophedon sweep of the workspace."""
+    return Lawnmower(dynamics, basis.bounds, config.settings("baselines"), **_limits(config))
+
+
+@register_controller("random", settings=BaselineConfig, key="baselines")
+def make_random(dynamics: ControlAffine, basis: FourierBasis, config: RunConfig) -> Controller:
+    """Uniformly random waypoints."""
+    return RandomWaypoints(dynamics, basis.bounds, config.settings("baselines"), **_limits(config))

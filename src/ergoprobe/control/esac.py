@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +31,10 @@ from ergoprobe.control.base import Observation
 from ergoprobe.dynamics import ControlAffine, LinearDynamics
 from ergoprobe.ergodic import ErgodicMemory, ergodic_metric
 from ergoprobe.errors import ConfigError
+from ergoprobe.registry import register_controller
+
+if TYPE_CHECKING:
+    from ergoprobe.config import RunConfig
 
 
 @dataclass(frozen=True)
@@ -44,13 +49,11 @@ class ESACConfig:
         Control weight: a scalar ``r`` for ``r I`` or a list, the diagonal.
     T
         Prediction horizon in seconds.
-    dt
-        Prediction step and sampling period ``t_s``; ``round(T/dt)`` points.
     alpha_d
         Desired sensitivity of the cost to the action (negative).
     u_max
-        Actuator limit (the paper gives none). At 6 the probe reaches the clover's lobe tips
-        within a 30 s run, at 4 it leaves some untouched (measured in the README).
+        Actuator limit (the paper gives none): a stronger probe turns around faster at a
+        surface and so reaches the far sides of concave shapes sooner (see docs/tuning.md).
     saturation
         ``"norm"`` scales ``u*`` into the ball ``|u| <= u_max`` (keeps the action's direction);
         ``"box"`` clips each component to ``[-u_max, u_max]``.
@@ -70,7 +73,6 @@ class ESACConfig:
     q: float = 30.0
     R: float | tuple[float, ...] = 0.01
     T: float = 0.8
-    dt: float = 0.01
     alpha_d: float = -555.0
     u_max: float = 6.0
     saturation: str = "norm"
@@ -83,8 +85,6 @@ class ESACConfig:
     def __post_init__(self) -> None:
         if not self.T > 0:
             raise ConfigError(f"must be positive, got {self.T}", key="esac.T")
-        if not self.dt > 0 or self.dt > self.T:
-            raise ConfigError(f"must be in (0, T], got {self.dt}", key="esac.dt")
         if not self.alpha_d < 0:
             raise ConfigError(f"must be negative, got {self.alpha_d}", key="esac.alpha_d")
         if not self.u_max > 0:
@@ -98,10 +98,9 @@ class ESACConfig:
         if np.any(np.asarray(self.R, dtype=float) <= 0):
             raise ConfigError(f"must be positive, got {self.R}", key="esac.R")
 
-    @property
-    def N(self) -> int:
-        """Number of horizon points."""
-        return max(1, int(round(self.T / self.dt)))
+    def horizon_points(self, dt: float) -> int:
+        """Number of horizon points ``round(T / dt)`` at the sampling period ``dt``."""
+        return max(1, int(round(self.T / dt)))
 
 
 @dataclass
@@ -151,12 +150,19 @@ class ESAC:
         Fourier basis of the ergodic metric over the workspace.
     config
         Parameters; defaults are the paper's.
+    dt
+        Sampling period ``t_s`` (the world's control period) and prediction step:
+        ``round(T / dt)`` horizon points.
     """
 
-    def __init__(self, dynamics: ControlAffine, basis: FourierBasis, config: ESACConfig | None = None):
+    def __init__(self, dynamics: ControlAffine, basis: FourierBasis, config: ESACConfig | None = None, *, dt: float):
+        if not (isinstance(dt, int | float) and 0 < dt <= (config or ESACConfig()).T):
+            raise ConfigError(f"must be in (0, esac.T], got {dt!r}", key="dt")
         self.dynamics = dynamics
         self.basis = basis
         self.config = config or ESACConfig()
+        self.dt = float(dt)
+        self.N = self.config.horizon_points(self.dt)
         c = self.config
         m = dynamics.n_u
         R = np.asarray(c.R, dtype=float)
@@ -165,8 +171,8 @@ class ESAC:
         self._lin = isinstance(dynamics, LinearDynamics)
         self._schedule: tuple[float, float, Vector] | None = None
         if self._lin:
-            Ad, Bd = dynamics.discretize(c.dt)  # type: ignore[union-attr]
-            N = c.N
+            Ad, Bd = dynamics.discretize(self.dt)  # type: ignore[union-attr]
+            N = self.N
             P = np.empty((N + 1, dynamics.n_x, dynamics.n_x))
             P[0] = np.eye(dynamics.n_x)
             for j in range(1, N + 1):
@@ -180,7 +186,7 @@ class ESAC:
             self._P_pos = np.ascontiguousarray(P[1:, : dynamics.n_pos, :])
             npos = dynamics.n_pos
             # rho(t_0) = dt sum_j (A_d^j)^T_pos l_x(x_j) as one (n_x, N n_pos) matrix
-            self._M_rho = np.ascontiguousarray(c.dt * self._P_pos.transpose(2, 0, 1).reshape(dynamics.n_x, N * npos))
+            self._M_rho = np.ascontiguousarray(self.dt * self._P_pos.transpose(2, 0, 1).reshape(dynamics.n_x, N * npos))
             # positions of the prediction: x_j[:n_pos] = P_j[:n_pos] x_0 + Q_j[:n_pos] u_0
             self._Px_pos = np.ascontiguousarray(P[1:, :npos, :].reshape(N * npos, dynamics.n_x))
             self._Qu_pos = np.ascontiguousarray(Q[1:, :npos, :].reshape(N * npos, m))
@@ -192,7 +198,7 @@ class ESAC:
             self._omega = om
             self._low = basis.low[:npos]
             self._m_omega = [-w for w in basis.omega]
-            self._dt_hk = c.dt / basis.h_k
+            self._dt_hk = self.dt / basis.h_k
             self._Lambda_hk = basis.Lambda_k / basis.h_k
             self._bar_lo = basis.bounds[:, 0] + c.barrier_margin
             self._bar_hi = basis.bounds[:, 1] - c.barrier_margin
@@ -210,7 +216,7 @@ class ESAC:
         if self._lin:
             return self._Ad
         # finite-difference Jacobian of the one-step map for nonlinear models
-        dt, n = self.config.dt, x.shape[0]
+        dt, n = self.dt, x.shape[0]
         J = np.empty((n, n))
         for i in range(n):
             e = np.zeros(n)
@@ -235,11 +241,11 @@ class ESAC:
         if u is None and self._lin and c.fast:
             # closed form x_j = A_d^j x_0 + Q_j u_0
             return self._P @ x0 + self._Q @ self.u0
-        xs = np.empty((c.N + 1, self.dynamics.n_x))
+        xs = np.empty((self.N + 1, self.dynamics.n_x))
         xs[0] = x0
-        for j in range(c.N):
+        for j in range(self.N):
             uj = self.u0 if u is None else u[j]
-            xs[j + 1] = self.dynamics.step(xs[j], uj, c.dt)
+            xs[j + 1] = self.dynamics.step(xs[j], uj, self.dt)
         return xs
 
     def cost(self, xs: Array, memory: ErgodicMemory, phi_k: Coeffs) -> float:
@@ -247,23 +253,23 @@ class ESAC:
         without the control term, which the action search treats separately)."""
         c = self.config
         pos = xs[1:, : self.dynamics.n_pos]
-        t_tot = memory.t + c.N * c.dt
-        c_k = (memory.S + c.dt * self.basis.sum_F(pos)) / t_tot
+        t_tot = memory.t + self.N * self.dt
+        c_k = (memory.S + self.dt * self.basis.sum_F(pos)) / t_tot
         bval, _ = self.barrier(pos)
-        return c.q * ergodic_metric(c_k, phi_k, self.basis.Lambda_k) + c.dt * float(bval.sum())
+        return c.q * ergodic_metric(c_k, phi_k, self.basis.Lambda_k) + self.dt * float(bval.sum())
 
     def _l_x(self, pos: Points, memory: ErgodicMemory, phi_k: Coeffs) -> tuple[Points, Coeffs]:
         """Running-cost gradient in position ``(N, n_pos)`` and the predicted ``c_k``."""
         c = self.config
-        t_tot = memory.t + c.N * c.dt
+        t_tot = memory.t + self.N * self.dt
         if c.fast:
-            c_k = (memory.S + c.dt * self.basis.sum_F(pos)) / t_tot
+            c_k = (memory.S + self.dt * self.basis.sum_F(pos)) / t_tot
             W = self.basis.Lambda_k * (c_k - phi_k)
             g = (2.0 * c.q / t_tot) * self.basis.grad_dot(pos, W)
         else:
             # reference: form F_k and grad F_k per point
             F = self.basis.F(pos)
-            c_k = (memory.S + c.dt * F.sum(axis=0)) / t_tot
+            c_k = (memory.S + self.dt * F.sum(axis=0)) / t_tot
             W = self.basis.Lambda_k * (c_k - phi_k)
             gF = self.basis.grad_F(pos)
             axes = tuple(range(1, 1 + self.basis.n))
@@ -274,17 +280,16 @@ class ESAC:
 
     def adjoint(self, xs: Array, memory: ErgodicMemory, phi_k: Coeffs) -> tuple[Array, Coeffs]:
         """Discrete adjoint ``lambda`` ``(N + 1, n_x)``; row 0 is ``rho(t_0) = A_d^T lambda_1``."""
-        c = self.config
         npos = self.dynamics.n_pos
         lx, c_k = self._l_x(xs[1:, :npos], memory, phi_k)
-        N, nx = c.N, self.dynamics.n_x
+        N, nx = self.N, self.dynamics.n_x
         lam = np.zeros((N + 1, nx))
         # lambda_N = dt l_x(x_N);  lambda_j = dt l_x(x_j) + A_d^T lambda_{j+1}
-        lam[N, :npos] = c.dt * lx[N - 1]
+        lam[N, :npos] = self.dt * lx[N - 1]
         for j in range(N - 1, 0, -1):
             Aj = self._step_jacobian(xs[j], self.u0)
             lam[j] = Aj.T @ lam[j + 1]
-            lam[j, :npos] += c.dt * lx[j - 1]
+            lam[j, :npos] += self.dt * lx[j - 1]
         lam[0] = self._step_jacobian(xs[0], self.u0).T @ lam[1]
         return lam, c_k
 
@@ -303,11 +308,11 @@ class ESAC:
         with ``u_0 = 0`` and a diagonal ``R`` the action of eq. 12 by Sherman-Morrison.
         """
         c, b = self.config, self.basis
-        npos, N = self.dynamics.n_pos, c.N
+        npos, N = self.dynamics.n_pos, self.N
         pos = (self._Px_pos @ x + self._Qu_pos @ self.u0).reshape(N, npos)
         arg = (pos - self._low)[:, :, None] * self._omega[None]  # (N, n, K)
         cs, sn = np.cos(arg), np.sin(arg)
-        t_tot = memory.t + N * c.dt
+        t_tot = memory.t + N * self.dt
         if npos == 2:
             K0, K1 = b.shape
             c0, c1 = cs[:, 0, :K0], cs[:, 1, :K1]
@@ -368,7 +373,7 @@ class ESAC:
 
     def _sac_search(self, xs: Array, lam: Array, c_k: Coeffs, memory: ErgodicMemory, phi_k: Coeffs) -> Plan:
         c = self.config
-        N = c.N
+        N = self.N
         # rho(t_j) = A_d^T lambda_{j+1}: sensitivity to an action inserted at t_j
         rho = np.empty_like(lam[:N])
         rho[0] = lam[0]
@@ -376,7 +381,7 @@ class ESAC:
             rho[j] = self._step_jacobian(xs[j], self.u0).T @ lam[j + 1]
         us = np.array([self.action(xs[j], rho[j]) for j in range(N)])
         dJ = np.array([rho[j] @ (self.dynamics.h(xs[j]) @ (us[j] - self.u0)) for j in range(N)])
-        t = np.arange(N) * c.dt
+        t = np.arange(N) * self.dt
         J_tau = np.linalg.norm(us, axis=1) + dJ + t**c.beta
         j = int(np.argmin(J_tau))
         # backtrack the duration: lambda = T/4, T/8, ... until the predicted cost decreases
@@ -391,7 +396,14 @@ class ESAC:
                 break
             n_steps //= 2
         return Plan(
-            xs, lam, rho[0], us[j], c_k, tau_index=j, duration=chosen * c.dt, extras={"dJ_dlambda": dJ, "J_tau": J_tau}
+            xs,
+            lam,
+            rho[0],
+            us[j],
+            c_k,
+            tau_index=j,
+            duration=chosen * self.dt,
+            extras={"dJ_dlambda": dJ, "J_tau": J_tau},
         )
 
     def act(self, obs: Observation) -> Vector:
@@ -408,6 +420,12 @@ class ESAC:
             if t0 <= obs.t + 1e-12 < t1:
                 return u
         plan = self.plan(obs.x, obs.memory, obs.phi_k)
-        start = obs.t + plan.tau_index * c.dt
+        start = obs.t + plan.tau_index * self.dt
         self._schedule = (start, start + plan.duration, plan.u_star)
         return plan.u_star if plan.tau_index == 0 else self.u0.copy()
+
+
+@register_controller("esac", settings=ESACConfig)
+def make_esac(dynamics: ControlAffine, basis: FourierBasis, config: RunConfig) -> ESAC:
+    """eSAC with the run's ``esac`` settings, sampling at the run's control period."""
+    return ESAC(dynamics, basis, config.settings("esac"), dt=config.dt)

@@ -56,9 +56,10 @@ class SMC:
         dynamics: ControlAffine,
         basis: FourierBasis,
         config: BaselineConfig | None = None,
-        u_max: float = 6.0,
-        saturation: str = "norm",
-        dt: float = 0.01,
+        *,
+        u_max: float,
+        saturation: str,
+        dt: float,
     ):
         if not u_max > 0:
             raise ConfigError(f"must be positive, got {u_max}", key="esac.u_max")

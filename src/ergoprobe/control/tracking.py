@@ -213,9 +213,10 @@ class WaypointController(ABC):
         dynamics: ControlAffine,
         bounds: Array,
         config: BaselineConfig | None = None,
-        u_max: float = 4.0,
-        saturation: str = "norm",
-        dt: float = 0.01,
+        *,
+        u_max: float,
+        saturation: str,
+        dt: float,
     ):
         self.dynamics = dynamics
         self.bounds = as_bounds(bounds)

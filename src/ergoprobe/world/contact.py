@@ -63,8 +63,9 @@ class ContactModel:
     def __init__(
         self,
         scene: Scene,
-        walls: bool = True,
-        restitution: float = 0.0,
+        *,
+        walls: bool,
+        restitution: float,
         bisection_steps: int = 40,
         march_points: int = 8,
     ):

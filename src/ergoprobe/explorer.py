@@ -1,0 +1,319 @@
+"""The paper's algorithm with explicit state, apart from any world: an :class:`Explorer`
+observes :class:`~ergoprobe.worlds.base.Reading` objects, keeps the estimator, the ergodic
+memory, the contact level, the contact density and the target, and acts with its
+controller. It reads only what a robot can measure, never ``Reading.info``.
+
+Depends on the estimator, the target and the controller registries; nothing here knows
+the simulator.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ergoprobe._types import Array, GridValues, Points, Vector
+from ergoprobe.basis import FourierBasis
+from ergoprobe.config import RunConfig
+from ergoprobe.control.base import Controller, Observation
+from ergoprobe.dynamics import ControlAffine, DoubleIntegrator
+from ergoprobe.ergodic import ErgodicMemory
+from ergoprobe.estimate.base import (
+    Estimator,
+    auto_level_of,
+    contact_level,
+    normalize_density,
+    reach_of,
+    shape_mask,
+    within_reach,
+)
+from ergoprobe.estimate.target import ContactDensity, posterior_target
+from ergoprobe.grid import Grid, as_bounds
+from ergoprobe.registry import CONTROLLERS, ESTIMATORS
+from ergoprobe.worlds.base import Reading
+
+
+@dataclass(frozen=True, eq=False)
+class Estimate:
+    """The shape estimate on one grid.
+
+    Attributes
+    ----------
+    grid : Grid
+        Where it is evaluated.
+    P : numpy.ndarray
+        ``grid.shape`` posterior ``P(y=1|x)`` (zeros before the estimator is fitted).
+    level : float
+        The posterior level of the solid (see :func:`level_mode`).
+    solid : numpy.ndarray
+        ``grid.shape`` bool ``{P >= level}``, enclosed holes filled: what the target uses.
+    mask : numpy.ndarray
+        ``grid.shape`` bool reported estimate: ``solid``, kept near the samples where the
+        estimator's posterior far from all data reaches the level.
+    fitted : bool
+        Whether the estimator has seen both classes.
+    """
+
+    grid: Grid
+    P: GridValues
+    level: float
+    solid: np.ndarray
+    mask: np.ndarray
+    fitted: bool
+
+
+def level_mode(config: RunConfig, estimator: Estimator) -> str | float:
+    """``RunConfig.estimate_level`` with ``"auto"`` resolved by the estimator's
+    ``auto_level`` (``"contacts"`` for the grid SVM, 0.5 for the others)."""
+    if config.estimate_level == "auto":
+        return auto_level_of(estimator)
+    return config.estimate_level
+
+
+def cell_counts(grid: Grid, X: Points) -> Array:
+    """``(grid.size,)`` number of the points ``X`` ``(m, n)`` in each cell."""
+    return np.bincount(grid.cell_index(X), minlength=grid.size).astype(float)
+
+
+def grids_for(bounds: Array, config: RunConfig) -> tuple[FourierBasis, Grid]:
+    """The Fourier basis and the target grid of a workspace ``bounds`` ``(n, 2)``."""
+    three = bounds.shape[0] == 3
+    basis = FourierBasis(bounds, config.K_3d if three else config.K)
+    grid = Grid.regular(bounds, config.target_cells_3d if three else config.target_cells)
+    return basis, grid
+
+
+class Explorer:
+    """Ergodic exploration with binary contact: the estimator, its target and a controller.
+
+    Parameters
+    ----------
+    bounds
+        ``(n, 2)`` workspace box.
+    config
+        The run configuration; defaults if ``None``.
+    dynamics
+        The model the controller plans with; a double integrator if ``None``.
+    estimator, controller, basis, grid
+        Replace the ones the configuration names (``None``: built from it).
+    dt
+        Control period of the readings (the ergodic memory's time step); ``config.dt`` if ``None``.
+    seed
+        Seed of the controller's generator (apart from any world's).
+    controlled
+        ``False`` builds no controller (offline estimation: :meth:`act` is unavailable).
+    """
+
+    def __init__(
+        self,
+        bounds: Array,
+        config: RunConfig | None = None,
+        *,
+        dynamics: ControlAffine | None = None,
+        estimator: Estimator | None = None,
+        controller: Controller | None = None,
+        basis: FourierBasis | None = None,
+        grid: Grid | None = None,
+        dt: float | None = None,
+        seed: int | None = 0,
+        controlled: bool = True,
+    ):
+        self.bounds = as_bounds(bounds)
+        self.config = config = config or RunConfig()
+        self.dim = n = self.bounds.shape[0]
+        self.dt = float(dt if dt is not None else config.dt)
+        default_basis, default_grid = grids_for(self.bounds, config)
+        self.basis = basis or default_basis
+        self.grid = grid or default_grid
+        self.dynamics = dynamics or DoubleIntegrator(n)
+        self.estimator = estimator or ESTIMATORS.get(config.estimator).factory(self.bounds, config)
+        self.controller = controller
+        if controller is None and controlled:
+            self.controller = CONTROLLERS.get(config.controller).factory(self.dynamics, self.basis, config)
+        if self.controller is not None:
+            self.controller.reset(np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0]))
+        self._init_state()
+
+    def _init_state(self) -> None:
+        """Nothing observed yet: the target is uniform (the paper starts from uniform)."""
+        cfg, tg, n = self.config, self.grid, self.dim
+        self.memory = ErgodicMemory(self.basis)
+        self._uniform = normalize_density(np.ones(tg.shape), tg)
+        self.target: GridValues = self._uniform
+        self.proba: GridValues | None = None
+        self.solid = np.zeros(tg.shape, dtype=bool)
+        self.phi_k = self.basis.coefficients(self.target, tg)
+        self.level = 0.5
+        self.mode = level_mode(cfg, self.estimator)
+        self.blocked_depth = cfg.blocked_depth_for(n)
+        self.hits = ContactDensity(tg, cfg.svm.sigma_for(n)) if cfg.target.novelty is not None else None
+        self._pending_X: list[Vector] = []
+        self._pending_y: list[int] = []
+        self._fed_X: list[Points] = []
+        self._fed_y: list[np.ndarray] = []
+        self._surface: list[Vector] = []
+        self._surface_tg = np.zeros(tg.size)  # surface contacts per target cell
+        self._seen_tg = np.zeros(tg.size)  # every sample the estimator received, per target cell
+        self.n_gated = 0
+        self.n_observed = 0
+        self.update_t: list[float] = []
+        self.update_ms: list[float] = []
+        self._reading: Reading | None = None
+        self._last_u: Vector | None = None
+        self._prev_x: Vector | None = None
+        self._motion: Vector | None = None
+
+    # -- observing -------------------------------------------------------------------------
+    def observe(self, reading: Reading) -> None:
+        """Take one reading: samples to the estimator (refitted at ``config.estimator_rate``),
+        the measured position to the ergodic memory."""
+        n = self.dim
+        if reading.points.shape[1] != n:
+            raise ValueError(f"a reading of a {n}D explorer must have (k, {n}) points, got {reading.points.shape}")
+        self._track_motion(reading)
+        for i in range(reading.k):
+            self._take_point(reading, i)
+        self.memory.add(reading.x[:n], self.dt)
+        self._reading = reading
+        if self.n_observed % self.config.estimator_every == 0 and self._pending_X:
+            self.update(reading.t)
+        self.n_observed += 1
+
+    def _track_motion(self, reading: Reading) -> None:
+        """The attempted displacement of the body: the planned step under the last control
+        when this explorer acts, else the last measured displacement that was not zero."""
+        n, x = self.dim, reading.x
+        if self._prev_x is not None and self._last_u is not None:
+            self._motion = self.dynamics.step(self._prev_x, self._last_u, self.dt)[:n] - self._prev_x[:n]
+        elif self._prev_x is not None:
+            d = x[:n] - self._prev_x[:n]
+            if np.any(d != 0.0):
+                self._motion = d
+        self._prev_x = np.array(x, dtype=float)
+
+    def _take_point(self, reading: Reading, i: int) -> None:
+        """One sensing point: the blocked-motion sample, then the reading itself."""
+        p, y, blocked = reading.points[i], int(reading.labels[i]), bool(reading.blocked[i])
+        if blocked and self.blocked_depth > 0:
+            inward = self._inward(reading, i)
+            if inward is not None:
+                # the probe was stopped: the space just behind the surface it pushed against
+                # is solid (along the inward normal where it is measured, else along the motion)
+                self._pending_X.append(p + self.blocked_depth * inward)
+                self._pending_y.append(1)
+        if y < 0:
+            return
+        if y == 1 and self.config.gate_contacts and not blocked:
+            self.n_gated += 1  # a contact reading while the motion was free: a false positive
+        else:
+            self._pending_X.append(p)
+            self._pending_y.append(y)
+        if y == 1 and blocked:
+            self._surface.append(p)
+            self._surface_tg[self.grid.cell_index(p[None])[0]] += 1.0
+
+    def _inward(self, reading: Reading, i: int) -> Vector | None:
+        """Unit vector into the surface at blocked point ``i``, or ``None`` if unknown."""
+        if reading.normal is not None and reading.normal[i].any():
+            return -reading.normal[i]
+        d = self._motion
+        norm = float(np.linalg.norm(d)) if d is not None else 0.0
+        return d / norm if norm > 0 else None
+
+    def update(self, t: float | None = None) -> None:
+        """Refit on the samples since the last update; recompute level, solid, target, ``phi_k``."""
+        if not self._pending_X:
+            return
+        t_e = time.perf_counter()
+        X, y = np.array(self._pending_X), np.array(self._pending_y, dtype=np.int8)
+        self._pending_X, self._pending_y = [], []
+        self.estimator.partial_fit(X, y)
+        self._seen_tg += cell_counts(self.grid, X)
+        if self.hits is not None:
+            self.hits.add(X[y == 1])
+        self._fed_X.append(X)
+        self._fed_y.append(y)
+        self._refresh_target()
+        self.update_ms.append((time.perf_counter() - t_e) * 1e3)
+        self.update_t.append(float(t if t is not None else (self._reading.t if self._reading else 0.0)))
+
+    def _refresh_target(self) -> None:
+        tg = self.grid
+        if self.estimator.fitted_:
+            # one grid evaluation per update: the solid and the target reuse the posterior
+            self.proba = self.estimator.grid_proba(tg)
+            self.level = self._level(self.proba, self._surface_tg)
+            self.solid = shape_mask(self.proba, self.level)
+            rho = None if self.hits is None else self.hits.rho
+            self.target = posterior_target(
+                self.estimator.target(tg, self.proba), self.solid, tg, self.config.target, rho
+            )
+        else:
+            self.proba, self.solid, self.target = None, np.zeros(tg.shape, dtype=bool), self._uniform
+        self.phi_k = self.basis.coefficients(self.target, tg)
+
+    def _level(self, proba: GridValues, surface_counts: Array) -> float:
+        """The posterior level of the estimated solid."""
+        if self.mode == "contacts":
+            return contact_level(proba, surface_counts)
+        return float(self.mode)
+
+    # -- acting ----------------------------------------------------------------------------
+    def observation(self) -> Observation:
+        """What the controller sees now."""
+        r = self._reading
+        if r is None:
+            raise RuntimeError("Explorer.act before any observe(reading)")
+        return Observation(r.t, r.x, self.memory, self.phi_k, self.grid, self.target, self.proba)
+
+    def act(self) -> Vector:
+        """The control ``(n_u,)`` for the next period, from the latest reading."""
+        if self.controller is None:
+            raise RuntimeError("this Explorer has no controller (controlled=False)")
+        obs = self.observation()
+        u = np.asarray(self.controller.act(obs), dtype=float)
+        if not np.all(np.isfinite(u)):
+            raise FloatingPointError(f"controller returned a non-finite control {u} at t={obs.t:.2f}s")
+        self._last_u = u
+        return u
+
+    # -- the estimate ----------------------------------------------------------------------
+    def estimate(self, grid: Grid | None = None) -> Estimate:
+        """The current estimate on ``grid`` (the target grid if ``None``, as of the last update)."""
+        fitted = bool(self.estimator.fitted_)
+        if grid is None or grid is self.grid:
+            g, P, level, solid = self.grid, self.proba, self.level, self.solid
+            seen = self._seen_tg
+            P = P if P is not None and fitted else np.zeros(g.shape)
+        else:
+            g = grid
+            P = self.estimator.grid_proba(g) if fitted else np.zeros(g.shape)
+            surface = np.array(self._surface).reshape(-1, self.dim)
+            level = self._level(P, cell_counts(g, surface))
+            solid = shape_mask(P, level) if fitted else np.zeros(g.shape, dtype=bool)
+            seen = cell_counts(g, self.training_set()[0])
+        mask = self._reported(solid, level, seen, g) if fitted else np.zeros(g.shape, dtype=bool)
+        return Estimate(g, P, float(level), solid, mask, fitted)
+
+    def _reported(self, solid: np.ndarray, level: float, seen: Array, grid: Grid) -> np.ndarray:
+        """The reported solid: kept within the estimator's reach of the samples when its
+        posterior far from all data reaches the level (the target keeps the plain solid)."""
+        radius = reach_of(self.estimator, level)
+        return solid if radius is None else within_reach(solid, seen, grid, radius)
+
+    def training_set(self) -> tuple[Points, np.ndarray]:
+        """``(m, n)`` positions and ``(m,)`` labels the estimator received, blocked-motion samples included."""
+        if not self._fed_X:
+            return np.empty((0, self.dim)), np.empty(0, dtype=np.int8)
+        return np.concatenate(self._fed_X), np.concatenate(self._fed_y)
+
+    @property
+    def surface_points(self) -> Points:
+        """``(m, n)`` contact readings taken while the motion was blocked."""
+        return np.array(self._surface).reshape(-1, self.dim)
+
+    def ergodic_metric(self) -> float:
+        """Ergodic metric of the executed trajectory against the current target (eq. 2)."""
+        return self.memory.metric(self.phi_k)

@@ -1,0 +1,196 @@
+"""The evaluator: the only part of a run that reads ``Reading.info`` and the scene. It
+keeps the trajectory, the estimate snapshots and the ground-truth metrics, and assembles
+the :class:`~ergoprobe.record.RunResult`.
+
+Depends on :mod:`ergoprobe.metrics` and :mod:`ergoprobe.explorer` (read only).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ergoprobe import __version__
+from ergoprobe.explorer import Explorer
+from ergoprobe.grid import Grid
+from ergoprobe.metrics import coverage, fraction_outside, per_object_metrics, shape_metrics
+from ergoprobe.metrics3d import metrics_3d
+from ergoprobe.record import RunResult
+from ergoprobe.world.scene import Scene
+from ergoprobe.worlds.base import Reading
+
+
+def snapshot_scores(mask: np.ndarray, true_mask: np.ndarray, grid: Grid) -> tuple[float, float]:
+    """The paper's ``Gamma = int (1_est - 1_true)^2 dx`` and the IoU of two masks on ``grid``."""
+    inter = np.count_nonzero(mask & true_mask)
+    union = np.count_nonzero(mask | true_mask)
+    return float(np.count_nonzero(mask != true_mask)) * grid.cell_volume, inter / union if union else 1.0
+
+
+class Recorder:
+    """Records one run of ``steps`` ticks.
+
+    Parameters
+    ----------
+    steps
+        Number of ticks.
+    explorer
+        The algorithm whose estimates are recorded (read only).
+    eval_grid
+        The grid of the final estimate and metrics.
+    scene
+        The ground truth, or ``None`` (a replayed log without a scene: no truth metrics).
+    snapshot_every
+        Ticks between estimate snapshots (the last tick is always one).
+    n_x, n_u
+        Sizes of the true state and of a control.
+    """
+
+    def __init__(
+        self,
+        steps: int,
+        explorer: Explorer,
+        eval_grid: Grid,
+        scene: Scene | None = None,
+        snapshot_every: int = 50,
+        n_x: int | None = None,
+        n_u: int | None = None,
+    ):
+        n = explorer.dim
+        n_x = n_x if n_x is not None else 2 * n
+        n_u = n_u if n_u is not None else n
+        self.steps, self.explorer, self.eval_grid, self.scene = steps, explorer, eval_grid, scene
+        self.snap_every = max(1, int(snapshot_every))
+        self.a: dict[str, np.ndarray] = {
+            "t": np.empty(steps),
+            "x": np.empty((steps, n_x)),
+            "u": np.zeros((steps, n_u)),
+            "y": np.empty(steps, dtype=np.int8),
+            "contact": np.zeros(steps, dtype=bool),
+            "sample_pos": np.empty((steps, n)),
+            "object_hit": np.full(steps, -1, dtype=np.int8),
+            "ctrl_ms": np.zeros(steps),
+            "step_ms": np.zeros(steps),
+        }
+        self.snaps: dict[str, list] = {k: [] for k in ("t", "P", "mask", "gamma", "iou", "level", "erg")}
+        self.detection: list[float | None] = [None] * (len(scene.objects) if scene is not None else 0)
+        tg = explorer.grid
+        self._true_tg = (scene.sdf(tg.points) <= 0).reshape(tg.shape) if scene is not None else None
+
+    def observe(self, k: int, reading: Reading) -> None:
+        """Tick ``k``: the reading (truth from its ``info``) and, when due, a snapshot."""
+        a, info = self.a, reading.info
+        a["t"][k] = reading.t
+        a["x"][k] = info.get("x", reading.x)
+        a["sample_pos"][k] = reading.points[0]
+        a["y"][k] = reading.labels[0]
+        if info.get("contact", False):
+            a["contact"][k] = True
+            obj = int(info.get("object", -1))
+            a["object_hit"][k] = obj
+            if 0 <= obj < len(self.detection) and self.detection[obj] is None:
+                self.detection[obj] = reading.t
+        if k % self.snap_every == 0 or k == self.steps - 1:
+            self._snapshot(reading.t)
+
+    def control(self, k: int, u: np.ndarray, ctrl_ms: float, step_ms: float) -> None:
+        """Tick ``k``'s control and its wall times."""
+        self.a["u"][k] = u
+        self.a["ctrl_ms"][k] = ctrl_ms
+        self.a["step_ms"][k] = step_ms
+
+    def _snapshot(self, t: float) -> None:
+        est = self.explorer.estimate()  # changes only at updates; the reported one needs evidence
+        s = self.snaps
+        if self._true_tg is not None:
+            g, i = snapshot_scores(est.mask, self._true_tg, est.grid)
+        else:
+            g, i = np.nan, np.nan
+        for key, v in (("t", t), ("P", est.P.astype(np.float32)), ("mask", est.mask), ("gamma", g), ("iou", i)):
+            s[key].append(v)
+        s["level"].append(est.level)
+        s["erg"].append(self.explorer.ergodic_metric())
+
+    def finish(self, config: dict[str, Any], wall_s: float) -> RunResult:
+        """The run's arrays, configuration (``config`` plus grids and version) and metrics."""
+        ex, eg, s = self.explorer, self.eval_grid, self.snaps
+        a = dict(self.a)
+        a.update({f"snap_{k}": np.array(s[k]) for k in ("t", "P", "mask", "gamma", "iou", "level")})
+        a["ergodic"] = np.array(s["erg"])
+        a["est_ms"] = np.array(ex.update_ms)
+        a["est_t"] = np.array(ex.update_t)
+        a["train_X"], a["train_y"] = ex.training_set()
+        a["surface_X"] = ex.surface_points
+        est = ex.estimate(eg)
+        a["est_P"] = est.P.astype(np.float32)
+        a["est_level"] = np.array(est.level)
+        a["est_mask"] = est.mask
+        cfg = {
+            "version": __version__,
+            **config,
+            "target_grid": list(ex.grid.shape),
+            "eval_grid": list(eg.shape),
+        }
+        result = RunResult(a, cfg)
+        if self.scene is not None:
+            result.metrics = compute_metrics(result, self.scene, eg, self.detection, ex.ergodic_metric(), wall_s)
+        else:
+            result.metrics = estimate_metrics(result, eg, wall_s)
+        result.metrics["n_gated_contacts"] = ex.n_gated
+        result.metrics["estimate_level"] = est.level
+        return result
+
+
+def _common_metrics(a: dict[str, np.ndarray], wall_s: float) -> dict[str, Any]:
+    """The metrics that need no ground truth."""
+    t = a["t"]
+    return {
+        "n_samples": int(np.count_nonzero(a["y"] >= 0)),
+        "n_contacts": int(np.count_nonzero(a["y"] == 1)),
+        "sim_time_s": float(len(t) * (t[1] - t[0])) if len(t) > 1 else 0.0,
+        "wall_time_s": wall_s,
+        "estimator_update_ms_median": float(np.median(a["est_ms"])) if len(a["est_ms"]) else 0.0,
+    }
+
+
+def estimate_metrics(result: RunResult, eval_grid: Grid, wall_s: float) -> dict[str, Any]:
+    """Metrics of a run without ground truth: sample counts and the estimated area (volume)."""
+    a = result.arrays
+    m = _common_metrics(a, wall_s)
+    m["estimated_area"] = float(np.count_nonzero(a["est_mask"])) * eval_grid.cell_volume
+    m["n_training_samples"] = len(a["train_y"])
+    m["n_surface_contacts"] = len(a["surface_X"])
+    return m
+
+
+def compute_metrics(
+    result: RunResult,
+    scene: Scene,
+    eval_grid: Grid,
+    detection: list[float | None],
+    ergodic_final: float,
+    wall_s: float,
+) -> dict[str, Any]:
+    """The metrics of ``metrics.json`` against the scene (see docs/experiments.md for each key)."""
+    a = result.arrays
+    est = a["est_mask"]
+    sdf_each = scene.sdf_each(eval_grid.points)
+    true = (sdf_each.min(axis=0) <= 0).reshape(eval_grid.shape)
+    m: dict[str, Any] = shape_metrics(est, true, eval_grid)
+    if scene.dim == 3:
+        m.update(metrics_3d(scene.objects, est, true, a["est_P"], eval_grid, m))
+    m["per_object"] = per_object_metrics(est, sdf_each, eval_grid)
+    m["detection_times"] = detection
+    m["all_detected"] = all(d is not None for d in detection)
+    m["time_all_detected"] = max(detection) if m["all_detected"] else None  # type: ignore[type-var]
+    m["n_objects"] = len(scene.objects)
+    m["n_detected"] = sum(d is not None for d in detection)
+    m["fraction_outside_domain"] = fraction_outside(a["x"][:, : scene.dim], scene.bounds)
+    m["coverage"] = coverage(a["x"][:, : scene.dim], scene.bounds)
+    m.update(_common_metrics(a, wall_s))
+    m["ergodic_metric_final"] = ergodic_final
+    m["control_step_ms_median"] = float(np.median(a["ctrl_ms"]))
+    first = [d for d in detection if d is not None]
+    m["first_contact_s"] = min(first) if first else None
+    return m

@@ -1,0 +1,123 @@
+"""The boundary between a world and the algorithm: a :class:`World` produces
+:class:`Reading` objects, which hold only what a robot can measure; ground truth travels in
+``Reading.info`` for the evaluator alone.
+
+A World is whatever produces readings: the simulated point probe, an arm, a team of probes,
+a tactile array, a replay of a recorded log, a real robot's driver. Depends on numpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from ergoprobe._types import Array, Points, Vector
+from ergoprobe.dynamics import ControlAffine
+
+#: ``Reading.labels`` value of a sensing point that gave no reading this tick (a dropped sample).
+NO_READING = -1
+
+
+@dataclass(frozen=True, eq=False)
+class Reading:
+    """What a robot knows after one control tick.
+
+    Attributes
+    ----------
+    t : float
+        Time of the reading, seconds.
+    x : numpy.ndarray
+        ``(n_x,)`` measured state of the controlled body (position first).
+    points : numpy.ndarray
+        ``(k, n)`` measured positions of its ``k`` sensing points.
+    labels : numpy.ndarray
+        ``(k,)`` int8: 1 contact, 0 free, :data:`NO_READING` (-1) no reading.
+    blocked : numpy.ndarray
+        ``(k,)`` bool: the motion was stopped at that point during the tick that led here (a
+        robot knows it from commanded against measured motion, or from its joints).
+    normal : numpy.ndarray or None
+        ``(k, n)`` outward unit surface normals where the world can measure one (e.g. from a
+        force or torque residual; rows of zeros where it has none), or ``None``.
+    info : Mapping
+        Ground truth for the evaluator (true state, true contact, the object hit). The
+        algorithm never reads it.
+    """
+
+    t: float
+    x: Vector
+    points: Points
+    labels: np.ndarray
+    blocked: np.ndarray
+    normal: Points | None = None
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        k, n = np.shape(self.points) if np.ndim(self.points) == 2 else (-1, -1)
+        if k < 1:
+            raise ValueError(f"Reading.points must be (k, n) with k >= 1, got shape {np.shape(self.points)}")
+        if np.shape(self.labels) != (k,) or np.shape(self.blocked) != (k,):
+            raise ValueError(
+                f"Reading.labels and .blocked must be ({k},), got {np.shape(self.labels)} and {np.shape(self.blocked)}"
+            )
+        if self.normal is not None and np.shape(self.normal) != (k, n):
+            raise ValueError(f"Reading.normal must be ({k}, {n}) or None, got {np.shape(self.normal)}")
+        if not (np.isfinite(self.t) and np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.points))):
+            raise ValueError(f"Reading at t={self.t} holds a non-finite time, state or position")
+        if not np.all((self.labels >= NO_READING) & (self.labels <= 1)):
+            raise ValueError(f"Reading.labels must be in {{-1, 0, 1}}, got {self.labels}")
+
+    @property
+    def k(self) -> int:
+        """Number of sensing points."""
+        return int(self.points.shape[0])
+
+    def without_info(self) -> Reading:
+        """The same reading with the ground truth removed (what the algorithm may see)."""
+        return Reading(self.t, self.x, self.points, self.labels, self.blocked, self.normal, {})
+
+
+@runtime_checkable
+class World(Protocol):
+    """Whatever produces readings, in the spirit of Gymnasium's ``Env``.
+
+    Attributes
+    ----------
+    bounds : numpy.ndarray
+        ``(n, 2)`` workspace box.
+    dim : int
+        ``n``, 2 or 3.
+    n_u : int
+        Size of a control.
+    dt : float
+        Control period, seconds.
+    dynamics : ControlAffine
+        The model of the controlled body that a controller plans with.
+    """
+
+    bounds: Array
+    dim: int
+    n_u: int
+    dt: float
+    dynamics: ControlAffine
+
+    def reset(self, seed: int | None = None) -> Reading:
+        """Start a new run (the only way to seed a world); the reading at ``t = 0``."""
+        ...
+
+    def step(self, u: Vector) -> Reading:
+        """Hold the control ``u`` ``(n_u,)`` for one period; the reading after it. A
+        non-finite or wrongly shaped ``u`` is a :class:`ValueError`."""
+        ...
+
+
+def check_control(u: Any, n_u: int) -> Vector:
+    """``u`` as a finite ``(n_u,)`` float array, else :class:`ValueError` saying what is wrong."""
+    u = np.asarray(u, dtype=float)
+    if u.shape != (n_u,):
+        raise ValueError(f"a control must have shape ({n_u},), got {u.shape}")
+    if not np.all(np.isfinite(u)):
+        raise ValueError(f"a control must be finite, got {u}")
+    return u
