@@ -78,7 +78,7 @@ def test_waypoint_controllers_reach_the_waypoint_and_stop():
     basis = FourierBasis(B2, 4)
     grid = Grid(B2, (20, 20))
     mem = ErgodicMemory(basis)
-    ctrl = Lawnmower(dyn, B2, BaselineConfig(), u_max=4.0)
+    ctrl = Lawnmower(dyn, B2, BaselineConfig(), u_max=4.0, saturation="norm", dt=0.01)
     ctrl.reset(np.random.default_rng(0))
     x = np.array([0.3, 0.3, 0.0, 0.0])
     ctrl.act(_obs(x, mem, np.zeros(basis.shape), grid))
@@ -100,7 +100,7 @@ def _geer_setup(criterion, P_fn, p):
     basis = FourierBasis(B2, 4)
     grid = Grid(B2, (100, 100))
     P = P_fn(grid.points).reshape(grid.shape)
-    ctrl = GEER(dyn, B2, BaselineConfig(geer_candidates=300, geer_criterion=criterion), u_max=4.0)
+    ctrl = GEER(dyn, B2, BaselineConfig(geer_candidates=300, geer_criterion=criterion), u_max=4.0, saturation="norm", dt=0.01)
     ctrl.reset(np.random.default_rng(7))
     obs = _obs(np.array([*p, 0.0, 0.0]), ErgodicMemory(basis), np.zeros(basis.shape), grid, P)
     u = ctrl.act(obs)
@@ -152,7 +152,7 @@ def test_geer_without_an_estimate_resamples_on_arrival_and_timeout():
     basis = FourierBasis(B2, 4)
     grid = Grid(B2, (20, 20))
     mem = ErgodicMemory(basis)
-    ctrl = GEER(dyn, B2, BaselineConfig(geer_timeout=0.5), u_max=4.0)
+    ctrl = GEER(dyn, B2, BaselineConfig(geer_timeout=0.5), u_max=4.0, saturation="norm", dt=0.01)
     ctrl.reset(np.random.default_rng(1))
     x = np.array([0.5, 0.5, 0.0, 0.0])
     ctrl.act(_obs(x, mem, np.zeros(basis.shape), grid))
@@ -208,10 +208,10 @@ def test_smc_law_matches_closed_form(saturation):
     B = smc_B(basis, x, mem, phi_k)
     assert np.linalg.norm(B) > 0
     # first order (x_dot = u): u = -u_max B / |B|
-    smc1 = SMC(SingleIntegrator(2), basis, BaselineConfig(smc_c=c), u_max, saturation)
+    smc1 = SMC(SingleIntegrator(2), basis, BaselineConfig(smc_c=c), u_max=u_max, saturation=saturation, dt=0.01)
     u1 = smc1.act(_obs(x, mem, phi_k, grid))
     # second order (x_ddot = u): u = -u_max (c v + B) / |c v + B|
-    smc2 = SMC(DoubleIntegrator(2), basis, BaselineConfig(smc_c=c), u_max, saturation)
+    smc2 = SMC(DoubleIntegrator(2), basis, BaselineConfig(smc_c=c), u_max=u_max, saturation=saturation, dt=0.01)
     u2 = smc2.act(_obs(np.concatenate([x, v]), mem, phi_k, grid))
     for u, w in ((u1, B), (u2, c * v + B)):
         if saturation == "norm":
@@ -225,7 +225,7 @@ def test_smc_law_matches_closed_form(saturation):
 def test_smc_drives_the_ergodic_metric_down(dyn):
     # Mathew & Mezic: under the SMC law the trajectory becomes ergodic for the target
     basis, grid, phi_k, _ = _smc_problem(B2)
-    smc = SMC(dyn, basis, BaselineConfig(smc_c=3.0), u_max=1.0 if dyn.n_x == 2 else 4.0)
+    smc = SMC(dyn, basis, BaselineConfig(smc_c=3.0), u_max=1.0 if dyn.n_x == 2 else 4.0, saturation="norm", dt=0.01)
     mem = ErgodicMemory(basis)
     x = np.zeros(dyn.n_x)
     x[:2] = [0.1, 0.1]

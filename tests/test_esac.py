@@ -64,8 +64,8 @@ CASES = [
 def test_fast_path_equals_reference(bounds, K, pos, vel, u_max):
     basis, _, _, phi_k, mem = make_problem(bounds, K, seed=1)
     dyn = DoubleIntegrator(bounds.shape[0])
-    fast = ESAC(dyn, basis, ESACConfig(u_max=u_max))
-    ref = ESAC(dyn, basis, ESACConfig(u_max=u_max, fast=False))
+    fast = ESAC(dyn, basis, ESACConfig(u_max=u_max), dt=0.01)
+    ref = ESAC(dyn, basis, ESACConfig(u_max=u_max, fast=False), dt=0.01)
     x0 = initial_state(bounds, pos, vel)
     pf, pr = fast.plan(x0, mem, phi_k), ref.plan(x0, mem, phi_k)
     np.testing.assert_allclose(pf.xs, pr.xs, atol=1e-12)
@@ -77,21 +77,21 @@ def test_fast_path_equals_reference(bounds, K, pos, vel, u_max):
     # the control loop's entry point takes the same fast path, with either saturation
     obs = Observation(1.0, x0, mem, phi_k, None, None)  # type: ignore[arg-type]
     np.testing.assert_allclose(fast.act(obs), pr.u_star, atol=1e-9 * max(1.0, np.abs(pr.u_star).max()))
-    box_f = ESAC(dyn, basis, ESACConfig(u_max=u_max, saturation="box"))
-    box_r = ESAC(dyn, basis, ESACConfig(u_max=u_max, saturation="box", fast=False))
+    box_f = ESAC(dyn, basis, ESACConfig(u_max=u_max, saturation="box"), dt=0.01)
+    box_r = ESAC(dyn, basis, ESACConfig(u_max=u_max, saturation="box", fast=False), dt=0.01)
     np.testing.assert_allclose(box_f.act(obs), box_r.plan(x0, mem, phi_k).u_star, atol=1e-9 * max(1.0, u_max))
 
 
 def test_fast_predict_with_nonzero_default_control():
     basis, *_ = make_problem(B2, 5, seed=2)
     dyn = DoubleIntegrator(2)
-    fast = ESAC(dyn, basis)
-    ref = ESAC(dyn, basis, ESACConfig(fast=False))
+    fast = ESAC(dyn, basis, dt=0.01)
+    ref = ESAC(dyn, basis, ESACConfig(fast=False), dt=0.01)
     fast.u0 = ref.u0 = np.array([0.7, -1.3])
     x0 = np.array([0.5, 0.5, 0.1, 0.2])
     xs = fast.predict(x0)
     np.testing.assert_allclose(xs, ref.predict(x0), atol=1e-12)
-    t = np.arange(fast.config.N + 1)[:, None] * fast.config.dt
+    t = np.arange(fast.N + 1)[:, None] * fast.dt
     np.testing.assert_allclose(xs[:, :2], x0[:2] + x0[2:] * t + 0.5 * fast.u0 * t**2, atol=1e-12)
     assert xs.shape == (81, 4)
 
@@ -102,7 +102,7 @@ def test_fast_predict_with_nonzero_default_control():
 def test_adjoint_is_gradient_of_cost(bounds, K, pos, vel, fast):
     basis, _, _, phi_k, mem = make_problem(bounds, K, seed=3)
     dyn = DoubleIntegrator(bounds.shape[0])
-    esac = ESAC(dyn, basis, ESACConfig(fast=fast))
+    esac = ESAC(dyn, basis, ESACConfig(fast=fast), dt=0.01)
     x0 = initial_state(bounds, pos, vel)
     rho0 = esac.plan(x0, mem, phi_k).rho0
 
@@ -133,14 +133,14 @@ def test_adjoint_is_gradient_of_cost(bounds, K, pos, vel, fast):
 # -- mode-insertion gradient (eq. 11) --------------------------------------------------------------------
 def inserted_cost(esac, x0, u, lam, j, mem, phi_k):
     """Cost of x_1..x_N when u replaces u_0 on [t_j, t_j + lam) and u_0 holds elsewhere."""
-    dyn, c = esac.dynamics, esac.config
-    xs = np.empty((c.N + 1, dyn.n_x))
+    dyn = esac.dynamics
+    xs = np.empty((esac.N + 1, dyn.n_x))
     xs[0] = x0
-    for i in range(c.N):
+    for i in range(esac.N):
         if i == j:
-            xs[i + 1] = dyn.step(dyn.step(xs[i], u, lam), esac.u0, c.dt - lam)
+            xs[i + 1] = dyn.step(dyn.step(xs[i], u, lam), esac.u0, esac.dt - lam)
         else:
-            xs[i + 1] = dyn.step(xs[i], esac.u0, c.dt)
+            xs[i + 1] = dyn.step(xs[i], esac.u0, esac.dt)
     return esac.cost(xs, mem, phi_k)
 
 
@@ -149,15 +149,15 @@ def test_mode_insertion_gradient_at_t0(bounds, K, pos, vel):
     basis, _, _, phi_k, mem = make_problem(bounds, K, seed=5)
     n = bounds.shape[0]
     dyn = DoubleIntegrator(n)
-    esac = ESAC(dyn, basis)
+    esac = ESAC(dyn, basis, dt=0.01)
     x0 = initial_state(bounds, pos, vel)
     rho0 = esac.plan(x0, mem, phi_k).rho0
     u = np.random.default_rng(6).uniform(-3, 3, size=n)
     dJ = float(rho0 @ (dyn.h(x0) @ (u - esac.u0)))
     J0 = inserted_cost(esac, x0, u, 0.0, 0, mem, phi_k)
     assert J0 == pytest.approx(esac.cost(esac.predict(x0), mem, phi_k), rel=1e-13)
-    lams = EPS * esac.config.dt * 100  # 4e-3 .. 2.5e-4 of a 1e-2 step
-    lams = lams[lams < esac.config.dt]
+    lams = EPS * esac.dt * 100  # 4e-3 .. 2.5e-4 of a 1e-2 step
+    lams = lams[lams < esac.dt]
     quot = np.array([(inserted_cost(esac, x0, u, lam, 0, mem, phi_k) - J0) / lam for lam in lams])
     # the difference quotient converges to rho^T (f(x, u) - f(x, u0)) at first order in lam
     err = np.abs(quot - dJ)
@@ -169,11 +169,11 @@ def test_mode_insertion_gradient_inside_horizon_sac():
     # SAC mode exposes dJ/dlambda at every t_j; check one in the middle of the horizon
     basis, _, _, phi_k, mem = make_problem(B2, 8, seed=7)
     dyn = DoubleIntegrator(2)
-    esac = ESAC(dyn, basis, ESACConfig(mode="sac"))
+    esac = ESAC(dyn, basis, ESACConfig(mode="sac"), dt=0.01)
     x0 = initial_state(B2, [0.35, 0.6], [0.2, 0.1])
     plan = esac.plan(x0, mem, phi_k)
     dJ_all = plan.extras["dJ_dlambda"]
-    assert dJ_all.shape == (esac.config.N,)
+    assert dJ_all.shape == (esac.N,)
     us = np.clip(np.array([1.5, -2.0]), -4, 4)
     for j in (0, 17, 53):
         # rho(t_j) from the stored adjoint: A_d^T lambda_{j+1}
@@ -192,15 +192,15 @@ def test_u_star_saturates():
     basis, _, _, phi_k, mem = make_problem(B2, 10, seed=8)
     dyn = DoubleIntegrator(2)
     x0 = initial_state(B2, [0.5, 0.45], [0.0, 0.0])
-    uf = ESAC(dyn, basis, ESACConfig(u_max=1e12)).plan(x0, mem, phi_k).u_star
+    uf = ESAC(dyn, basis, ESACConfig(u_max=1e12), dt=0.01).plan(x0, mem, phi_k).u_star
     for u_max in (0.5, 4.0):
         assert np.linalg.norm(uf) > u_max  # the paper's alpha_d = -555 saturates
         # box: clip each component
-        u = ESAC(dyn, basis, ESACConfig(u_max=u_max, saturation="box")).plan(x0, mem, phi_k).u_star
+        u = ESAC(dyn, basis, ESACConfig(u_max=u_max, saturation="box"), dt=0.01).plan(x0, mem, phi_k).u_star
         assert np.all(np.abs(u) <= u_max + 1e-15)
         np.testing.assert_allclose(u, np.clip(uf, -u_max, u_max), atol=1e-12)
         # norm (default): same direction, length u_max
-        u = ESAC(dyn, basis, ESACConfig(u_max=u_max)).plan(x0, mem, phi_k).u_star
+        u = ESAC(dyn, basis, ESACConfig(u_max=u_max), dt=0.01).plan(x0, mem, phi_k).u_star
         np.testing.assert_allclose(np.linalg.norm(u), u_max, rtol=1e-12)
         np.testing.assert_allclose(u, uf * u_max / np.linalg.norm(uf), atol=1e-12)
 
@@ -209,7 +209,7 @@ def test_u_star_saturates():
 def test_action_formula_unsaturated(R):
     basis, _, _, phi_k, mem = make_problem(B2, 10, seed=9)
     dyn = DoubleIntegrator(2)
-    esac = ESAC(dyn, basis, ESACConfig(u_max=1e12, R=R))
+    esac = ESAC(dyn, basis, ESACConfig(u_max=1e12, R=R), dt=0.01)
     x0 = initial_state(B2, [0.3, 0.6], [0.1, 0.0])
     plan = esac.plan(x0, mem, phi_k)
     hr = dyn.h(x0).T @ plan.rho0
@@ -230,7 +230,7 @@ def test_action_minimises_sac_objective_with_nonzero_u0():
     # u* is the stationary point of 1/2 (rho^T h (u - u0) - alpha_d)^2 + 1/2 u^T R u
     basis, *_ = make_problem(B2, 5, seed=10)
     dyn = DoubleIntegrator(2)
-    esac = ESAC(dyn, basis, ESACConfig(u_max=1e12, R=(0.02, 0.07)))
+    esac = ESAC(dyn, basis, ESACConfig(u_max=1e12, R=(0.02, 0.07)), dt=0.01)
     esac.u0 = np.array([0.3, -0.8])
     rho = np.array([0.1, -0.2, 1.7, -0.9])
     x = np.zeros(4)
@@ -243,8 +243,8 @@ def test_action_minimises_sac_objective_with_nonzero_u0():
 def test_action_single_integrator_shapes():
     basis, _, _, phi_k, mem = make_problem(B2, 6, seed=11)
     dyn = SingleIntegrator(2)
-    esac = ESAC(dyn, basis)
-    ref = ESAC(dyn, basis, ESACConfig(fast=False))
+    esac = ESAC(dyn, basis, dt=0.01)
+    ref = ESAC(dyn, basis, ESACConfig(fast=False), dt=0.01)
     x0 = np.array([0.4, 0.4])
     p, pr = esac.plan(x0, mem, phi_k), ref.plan(x0, mem, phi_k)
     assert p.u_star.shape == (2,)
@@ -254,7 +254,7 @@ def test_action_single_integrator_shapes():
 
 def test_barrier_values():
     basis = FourierBasis(B2R, 3)
-    esac = ESAC(DoubleIntegrator(2), basis, ESACConfig(barrier_weight=100.0, barrier_margin=0.1))
+    esac = ESAC(DoubleIntegrator(2), basis, ESACConfig(barrier_weight=100.0, barrier_margin=0.1), dt=0.01)
     p = np.array([[0.5, 0.6], [-0.5, 0.6], [1.6, 1.25], [-0.4, 0.1]])
     val, grad = esac.barrier(p)
     np.testing.assert_allclose(val, [0.0, 100 * 0.01, 100 * (0.2**2 + 0.15**2), 0.0], atol=1e-12)
@@ -263,7 +263,7 @@ def test_barrier_values():
 
 def test_plan_rejects_non_finite_state():
     basis, _, _, phi_k, mem = make_problem(B2, 5, seed=12)
-    esac = ESAC(DoubleIntegrator(2), basis)
+    esac = ESAC(DoubleIntegrator(2), basis, dt=0.01)
     for bad in ([np.nan, 0.5, 0.0, 0.0], [0.5, 0.5, np.inf, 0.0]):
         with pytest.raises(ValueError, match="non-finite"):
             esac.plan(np.array(bad), mem, phi_k)
@@ -280,8 +280,6 @@ def test_plan_rejects_non_finite_state():
         ({"u_max": 0.0}, "esac.u_max"),
         ({"u_max": -2.0}, "esac.u_max"),
         ({"mode": "greedy"}, "esac.mode"),
-        ({"dt": 0.0}, "esac.dt"),
-        ({"dt": 1.0}, "esac.dt"),
         ({"q": 0.0}, "esac.q"),
         ({"R": 0.0}, "esac.R"),
         ({"R": (0.01, -1.0)}, "esac.R"),
@@ -297,20 +295,40 @@ def test_config_validation(kwargs, key):
 def test_config_defaults_are_the_papers():
     c = ESACConfig()
     assert (c.q, c.R, c.T, c.alpha_d) == (30.0, 0.01, 0.8, -555.0)
-    assert c.N == 80
-    assert ESACConfig(T=0.5, dt=0.02).N == 25
+    assert c.horizon_points(0.01) == 80
+    assert ESACConfig(T=0.5).horizon_points(0.02) == 25
+
+
+@pytest.mark.parametrize("dt", [0.0, -0.01, 1.0, float("nan")])
+def test_sampling_period_must_lie_in_the_horizon(dt):
+    with pytest.raises(ConfigError) as exc:
+        ESAC(DoubleIntegrator(2), FourierBasis(B2, 4), dt=dt)
+    assert exc.value.key == "dt"
+
+
+def test_run_config_no_longer_rewrites_esac():
+    from ergoprobe.config import RunConfig, config_from_dict
+
+    cfg = RunConfig(dt=0.02)
+    assert cfg.esac == ESACConfig()  # the sampling period is the run's, passed to ESAC
+    with pytest.raises(ConfigError) as exc:
+        config_from_dict({"esac": {"dt": 0.02}}, source="run.toml")
+    assert exc.value.key == "esac.dt"
+    with pytest.raises(ConfigError) as exc:
+        RunConfig(dt=1.0)
+    assert exc.value.key == "dt"
 
 
 # -- SAC mode --------------------------------------------------------------------------------------------------
 def test_sac_mode_plan_and_act():
     basis, grid, dens, phi_k, mem = make_problem(B2, 8, seed=13)
     dyn = DoubleIntegrator(2)
-    esac = ESAC(dyn, basis, ESACConfig(mode="sac"))
-    paper = ESAC(dyn, basis)
+    esac = ESAC(dyn, basis, ESACConfig(mode="sac"), dt=0.01)
+    paper = ESAC(dyn, basis, dt=0.01)
     x0 = initial_state(B2, [0.2, 0.7], [0.1, -0.2])
     plan = esac.plan(x0, mem, phi_k)
     c = esac.config
-    assert 0 <= plan.tau_index < c.N
+    assert 0 <= plan.tau_index < esac.N
     assert 0 < plan.duration <= c.T / 4 + 1e-12
     assert np.all(np.isfinite(plan.u_star))
     assert np.all(np.abs(plan.u_star) <= c.u_max)
@@ -333,7 +351,7 @@ def test_sac_mode_plan_and_act():
 def test_sac_mode_holds_scheduled_action():
     basis, grid, dens, phi_k, mem = make_problem(B2, 6, seed=14)
     dyn = DoubleIntegrator(2)
-    esac = ESAC(dyn, basis, ESACConfig(mode="sac"))
+    esac = ESAC(dyn, basis, ESACConfig(mode="sac"), dt=0.01)
     x = initial_state(B2, [0.5, 0.3], [0.0, 0.0])
     esac.reset()
     t = 0.0
@@ -341,7 +359,7 @@ def test_sac_mode_holds_scheduled_action():
         obs = Observation(t=t, x=x, memory=mem, phi_k=phi_k, grid=grid, target=dens)
         u = esac.act(obs)
         assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= esac.config.u_max)
-        mem.add(x[:2], esac.config.dt)
-        x = dyn.step(x, u, esac.config.dt)
-        t += esac.config.dt
+        mem.add(x[:2], esac.dt)
+        x = dyn.step(x, u, esac.dt)
+        t += esac.dt
     assert np.all(np.isfinite(x))

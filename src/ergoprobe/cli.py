@@ -11,6 +11,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from ergoprobe import __version__
 from ergoprobe.errors import ConfigError
 
@@ -102,6 +104,15 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true", help="fewer repetitions, no reference run, no simulated hour")
     b.add_argument("--json", type=Path, default=Path("bench.json"), help="results file (default bench.json)")
     b.add_argument("--quiet", action="store_true", help="no progress lines")
+
+    e = sub.add_parser("estimate", help="estimate shapes offline from a recorded contact log (CSV or .npz)")
+    e.add_argument("log", type=Path, metavar="LOG", help="log with columns t,x,y[,z],contact[,blocked]")
+    e.add_argument("--scene", default=None, help="ground truth to score against (built-in name or scene file)")
+    e.add_argument(
+        "--bounds", default=None, help="workspace box \"x0 x1 y0 y1[ z0 z1]\" (default: the scene's or the data's)"
+    )
+    e.add_argument("--out", type=Path, default=None, help="output directory (default runs/estimate-<log name>)")
+    e.add_argument("--config", type=Path, default=None, help="run configuration file (estimator settings)")
 
     pl = sub.add_parser("plot", help="redraw the figures of a saved run directory")
     pl.add_argument("run_dir", type=Path)
@@ -285,6 +296,48 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bounds_arg(text: str) -> np.ndarray:
+    """``"x0 x1 y0 y1[ z0 z1]"`` (spaces or commas) as an ``(n, 2)`` box."""
+    parts = text.replace(",", " ").split()
+    try:
+        vals = [float(v) for v in parts]
+    except ValueError:
+        raise ConfigError(f"must be 4 or 6 numbers, got {text!r}", source="argument", key="--bounds") from None
+    b = np.array(vals).reshape(-1, 2) if len(vals) in (4, 6) else None
+    if b is None or not np.all(np.isfinite(b)) or np.any(b[:, 1] <= b[:, 0]):
+        raise ConfigError(
+            f"must be 4 or 6 finite numbers, each low below its high, got {text!r}", source="argument", key="--bounds"
+        )
+    return b
+
+
+def _cmd_estimate(args: argparse.Namespace) -> int:
+    from ergoprobe.config import RunConfig, load_config
+    from ergoprobe.logs import load_log
+    from ergoprobe.offline import estimate_log
+    from ergoprobe.plot.replay import plot_replay
+    from ergoprobe.world.scene import load_scene
+
+    bounds = _bounds_arg(args.bounds) if args.bounds is not None else None
+    scene = load_scene(args.scene) if args.scene is not None else None
+    cfg = load_config(args.config) if args.config else RunConfig()
+    log = load_log(args.log)
+    if bounds is not None and bounds.shape[0] != log.dim:
+        raise ConfigError(f"a {log.dim}D log needs {2 * log.dim} numbers", source="argument", key="--bounds")
+    out = args.out or Path("runs") / f"estimate-{args.log.stem}"
+    result = estimate_log(log, cfg, bounds=bounds, scene=scene)
+    result.save(out)
+    plot_replay(result, out / "summary.png")
+    m = result.metrics
+    line = f"{args.log.name}: {m['n_samples']} readings, {m['n_contacts']} contacts, level {m['estimate_level']:.2f}"
+    if "iou" in m:
+        line += f"  IoU {m['iou']:.3f}  area error {100 * m['area_error']:.1f} %"
+    print(f"{line}  wall {m['wall_time_s']:.1f} s  -> {out}")
+    for name in ("summary.png", "metrics.json", "result.npz"):
+        print(f"  wrote {out / name}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ergoprobe`` console script."""
     args = _parser().parse_args(argv)
@@ -299,6 +352,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_reproduce(args, list(sys.argv[1:] if argv is None else argv))
         if args.command == "compare":
             return _cmd_compare(args)
+        if args.command == "estimate":
+            return _cmd_estimate(args)
         if args.command == "plot":
             if not (args.run_dir / "result.npz").exists():
                 raise ConfigError("not a run directory (no result.npz)", source=str(args.run_dir))

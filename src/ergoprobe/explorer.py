@@ -124,6 +124,8 @@ class Explorer:
         self.config = config = config or RunConfig()
         self.dim = n = self.bounds.shape[0]
         self.dt = float(dt if dt is not None else config.dt)
+        #: readings between estimator updates (``config.estimator_rate`` at this ``dt``)
+        self.update_every = max(1, int(round(1.0 / (config.estimator_rate * self.dt))))
         default_basis, default_grid = grids_for(self.bounds, config)
         self.basis = basis or default_basis
         self.grid = grid or default_grid
@@ -177,7 +179,7 @@ class Explorer:
             self._take_point(reading, i)
         self.memory.add(reading.x[:n], self.dt)
         self._reading = reading
-        if self.n_observed % self.config.estimator_every == 0 and self._pending_X:
+        if self.n_observed % self.update_every == 0 and self._pending_X:
             self.update(reading.t)
         self.n_observed += 1
 

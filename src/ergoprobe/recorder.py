@@ -85,9 +85,13 @@ class Recorder:
         a["x"][k] = info.get("x", reading.x)
         a["sample_pos"][k] = reading.points[0]
         a["y"][k] = reading.labels[0]
-        if info.get("contact", False):
+        if "contact" in info:
+            touching, obj = bool(info["contact"]), int(info.get("object", -1))
+        else:  # a world without truth (a replayed log): a contact reading touched the nearest object
+            touching = bool(reading.labels[0] == 1) and self.scene is not None
+            obj = int(self.scene.object_index(reading.points[:1])[0]) if touching else -1
+        if touching:
             a["contact"][k] = True
-            obj = int(info.get("object", -1))
             a["object_hit"][k] = obj
             if 0 <= obj < len(self.detection) and self.detection[obj] is None:
                 self.detection[obj] = reading.t

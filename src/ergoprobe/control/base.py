@@ -47,6 +47,11 @@ class Observation:
     target: GridValues
     probability: GridValues | None = None
 
+    def __post_init__(self) -> None:
+        # a controller never acts on a state it cannot trust (NaN would silently give u = 0)
+        if not (np.isfinite(self.t) and np.all(np.isfinite(self.x))):
+            raise ValueError(f"an observation needs a finite time and state, got t={self.t}, x={self.x}")
+
 
 @runtime_checkable
 class Controller(Protocol):

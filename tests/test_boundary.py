@@ -1,0 +1,244 @@
+"""The World / Explorer / Recorder boundary: the conformance checks pass for the built-in
+worlds and controllers and fail for broken ones; the algorithm never needs the truth; the
+registries add a component in one place; the loop without normals still estimates well."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ergoprobe as ep
+from ergoprobe.config import config_from_dict
+from ergoprobe.errors import ConfigError
+from ergoprobe.registry import CONTROLLERS, ESTIMATORS, WORLDS
+from ergoprobe.testing import check_controller, check_world
+from ergoprobe.worlds import PointProbe, Reading
+
+
+def test_public_names():
+    from ergoprobe import Explorer, Reading, World  # noqa: F401
+
+    assert isinstance(PointProbe(ep.load_scene("square"), ep.RunConfig()), World)
+
+
+@pytest.mark.parametrize(
+    "scene, cfg",
+    [
+        ("square", ep.RunConfig()),
+        ("multi", ep.RunConfig(noise=0.05, position_noise=0.01, p_drop=0.1)),
+        ("torus", ep.RunConfig(point=ep.worlds.PointConfig(normals=False))),
+    ],
+)
+def test_point_probe_passes_check_world(scene, cfg):
+    check_world(PointProbe(ep.load_scene(scene), cfg))
+
+
+@pytest.mark.parametrize("name", ["esac", "geer", "smc", "lawnmower", "random"])
+def test_every_controller_passes_check_controller(name):
+    comp = ep.build(ep.load_scene("square"), ep.RunConfig(controller=name))
+    check_controller(comp.controller, comp.world, steps=200)
+
+
+class _Broken(PointProbe):
+    """A point probe with one contract rule broken, chosen by ``fault``."""
+
+    def __init__(self, fault: str):
+        super().__init__(ep.load_scene("square"), ep.RunConfig())
+        self.fault = fault
+
+    def _measure(self) -> Reading:
+        r = super()._measure()
+        if self.fault == "unseeded":
+            p = r.points + np.random.default_rng().normal(0, 1e-3, r.points.shape)
+            return Reading(r.t, r.x, p, r.labels, r.blocked, r.normal, r.info)
+        if self.fault == "labels":
+            return Reading(r.t, r.x, r.points, r.labels.astype(np.int64), r.blocked, r.normal, r.info)
+        if self.fault == "clock":
+            return Reading(0.0, r.x, r.points, r.labels, r.blocked, r.normal, r.info)
+        return r
+
+    def step(self, u):
+        if self.fault == "nan":
+            u = np.nan_to_num(np.asarray(u, dtype=float))[: self.n_u]
+            if u.shape != (self.n_u,):
+                u = np.zeros(self.n_u)
+        return super().step(u)
+
+
+@pytest.mark.parametrize(
+    "fault, message",
+    [
+        ("unseeded", "same seed"),
+        ("labels", "int8"),
+        ("clock", "time did not advance"),
+        ("nan", "did not raise ValueError"),
+    ],
+)
+def test_check_world_catches_broken_worlds(fault, message):
+    with pytest.raises(AssertionError, match=message):
+        check_world(_Broken(fault), steps=60)
+
+
+def test_check_world_catches_an_algorithm_that_reads_the_truth(monkeypatch):
+    original = ep.Explorer.observe
+
+    def peeking(self, reading):
+        original(self, reading)
+        if reading.info.get("contact"):
+            self.phi_k = self.phi_k * 1.001  # acts on the truth
+
+    monkeypatch.setattr(ep.Explorer, "observe", peeking)
+    with pytest.raises(AssertionError, match="info was removed"):
+        check_world(PointProbe(ep.load_scene("square"), ep.RunConfig(restitution=0.0)), steps=400)
+
+
+class _Wild:
+    """A controller breaking one rule, chosen by ``fault``."""
+
+    def __init__(self, fault: str):
+        self.fault, self.u_max = fault, 6.0
+
+    def reset(self, rng):
+        self.rng = rng
+
+    def act(self, obs):
+        if self.fault == "limit":
+            return np.array([7.0, 0.0])
+        if self.fault == "unseeded":
+            return np.random.default_rng().uniform(-1, 1, 2)
+        if self.fault == "memory":
+            obs.memory.S *= 0.5
+        if self.fault == "shape":
+            return np.zeros(3)
+        return self.rng.uniform(-1, 1, 2)
+
+
+@pytest.mark.parametrize(
+    "fault, message",
+    [("limit", "exceeds u_max"), ("unseeded", "same seed"), ("memory", "read only"), ("shape", "expected a finite")],
+)
+def test_check_controller_catches_broken_controllers(fault, message):
+    world = PointProbe(ep.load_scene("square"), ep.RunConfig())
+    with pytest.raises(AssertionError, match=message):
+        check_controller(_Wild(fault), world, steps=30)
+    check_controller(_Wild("ok"), world, steps=30)
+
+
+def test_worlds_reject_non_finite_controls_and_readings():
+    w = PointProbe(ep.load_scene("square"), ep.RunConfig())
+    w.reset(0)
+    with pytest.raises(ValueError, match="finite"):
+        w.step([np.nan, 0.0])
+    with pytest.raises(ValueError, match="non-finite"):
+        Reading(0.0, np.zeros(4), np.array([[np.nan, 0.0]]), np.zeros(1, np.int8), np.zeros(1, bool))
+    with pytest.raises(ValueError, match="labels"):
+        Reading(0.0, np.zeros(4), np.zeros((1, 2)), np.array([2], np.int8), np.zeros(1, bool))
+    with pytest.raises(ValueError, match="finite"):
+        ep.Observation(0.0, np.array([np.nan, 0, 0, 0]), None, None, None, None)
+
+
+def test_the_algorithm_never_reads_the_truth():
+    """A run whose readings have their info removed by the world gives the same estimate."""
+
+    class Blind(PointProbe):
+        def _measure(self):
+            r = super()._measure()
+            return r.without_info()
+
+    scene, cfg = ep.load_scene("circle"), ep.RunConfig(duration=4.0)
+    ref = ep.simulate(scene, cfg, seed=3)
+    comp = ep.build(scene, cfg)
+    comp.world = Blind(scene, cfg)
+    blind = ep.simulate(scene, cfg, seed=3, components=comp)
+    for key in ("sample_pos", "u", "train_X", "est_P", "est_mask"):
+        np.testing.assert_array_equal(ref.arrays[key], blind.arrays[key])
+    assert blind.metrics["iou"] == ref.metrics["iou"]
+    # without info the Recorder dates a detection by the first contact reading on the object
+    assert blind.metrics["detection_times"][0] >= ref.metrics["detection_times"][0]
+
+
+def test_explorer_on_its_own_follows_simulate():
+    """Driving World and Explorer by hand reproduces ``simulate`` exactly."""
+    scene, cfg = ep.load_scene("triangle"), ep.RunConfig(duration=3.0)
+    ref = ep.simulate(scene, cfg, seed=5)
+    world = PointProbe(scene, cfg)
+    explorer = ep.Explorer(world.bounds, cfg, seed=5)
+    reading, us = world.reset(5), []
+    for _ in range(cfg.steps):
+        explorer.observe(reading)
+        us.append(explorer.act())
+        reading = world.step(us[-1])
+    np.testing.assert_array_equal(np.array(us), ref.arrays["u"])
+    np.testing.assert_array_equal(explorer.estimate(ep.Grid.regular(scene.bounds, 200)).mask, ref.arrays["est_mask"])
+
+
+@pytest.mark.parametrize("scene", ["square", "triangle", "circle"])
+def test_without_normals_the_estimate_stays_good(scene):
+    """Blocked-motion samples along the attempted motion, when the world measures no
+    normal: IoU close to the run with normals over several starts."""
+    from ergoprobe.experiments.runs import random_start
+
+    base = ep.RunConfig(duration=12.0)
+    blind = base.replace(point=ep.worlds.PointConfig(normals=False))
+    with_n, without = [], []
+    for s in range(3):
+        sc = random_start(ep.load_scene(scene), s)
+        with_n.append(ep.simulate(sc, base, seed=s).metrics["iou"])
+        without.append(ep.simulate(sc, blind, seed=s).metrics["iou"])
+    assert np.median(without) >= 0.85, without
+    assert np.median(without) >= np.median(with_n) - 0.05, (with_n, without)
+
+
+def test_registries_list_the_builtins():
+    assert CONTROLLERS.names()[:1] == ("esac",)
+    assert set(CONTROLLERS.names()) >= {"esac", "geer", "smc", "lawnmower", "random"}
+    assert set(ESTIMATORS.names()) >= {"svm", "svm-paper", "gp"}
+    assert "point" in WORLDS.names()
+    with pytest.raises(ConfigError, match="allowed: esac"):
+        ep.RunConfig(controller="nope")
+    with pytest.raises(ConfigError, match="unknown world"):
+        ep.RunConfig(world="arm9")
+
+
+def test_a_controller_registered_outside_is_one_decorator_with_its_settings(tmp_path):
+    from dataclasses import dataclass
+
+    @dataclass(frozen=True)
+    class SpinConfig:
+        speed: float = 1.0
+
+    class Spin:
+        def __init__(self, speed):
+            self.speed = speed
+
+        def reset(self, rng):
+            pass
+
+        def act(self, obs):
+            return self.speed * np.array([-obs.x[1] + 0.5, obs.x[0] - 0.5])
+
+    @ep.register_controller("spin-test", settings=SpinConfig)
+    def make_spin(dynamics, basis, config):
+        return Spin(config.settings("spin-test").speed)
+
+    path = tmp_path / "run.toml"
+    path.write_text('controller = "spin-test"\nduration = 0.5\n["spin-test"]\nspeed = 2.5\n')
+    cfg = ep.load_config(path)
+    assert cfg.settings("spin-test") == SpinConfig(2.5)
+    assert ep.RunConfig(controller="spin-test").settings("spin-test") == SpinConfig()  # the defaults
+    r = ep.simulate(ep.load_scene("square"), cfg)
+    assert r.metrics["fraction_outside_domain"] == 0.0 and np.abs(r.arrays["u"]).max() > 0
+    with pytest.raises(ConfigError, match="'spin-test.sped'"):
+        config_from_dict({"spin-test": {"sped": 1}}, source="run.toml")
+    with pytest.raises(ConfigError, match="'spinn'"):
+        config_from_dict({"spinn": {}}, source="run.toml")
+
+
+def test_defaults_live_in_one_place():
+    """The waypoint baselines and the contact model take their limits from the run's config."""
+    cfg = ep.RunConfig()
+    for name in ("geer", "smc", "lawnmower", "random"):
+        ctrl = ep.build(ep.load_scene("square"), cfg.replace(controller=name)).controller
+        assert ctrl.u_max == cfg.esac.u_max and ctrl.saturation == cfg.esac.saturation
+    world = ep.build(ep.load_scene("square"), cfg).world
+    assert world.contact.restitution == cfg.restitution
