@@ -100,7 +100,9 @@ def _geer_setup(criterion, P_fn, p):
     basis = FourierBasis(B2, 4)
     grid = Grid(B2, (100, 100))
     P = P_fn(grid.points).reshape(grid.shape)
-    ctrl = GEER(dyn, B2, BaselineConfig(geer_candidates=300, geer_criterion=criterion), u_max=4.0, saturation="norm", dt=0.01)
+    ctrl = GEER(
+        dyn, B2, BaselineConfig(geer_candidates=300, geer_criterion=criterion), u_max=4.0, saturation="norm", dt=0.01
+    )
     ctrl.reset(np.random.default_rng(7))
     obs = _obs(np.array([*p, 0.0, 0.0]), ErgodicMemory(basis), np.zeros(basis.shape), grid, P)
     u = ctrl.act(obs)

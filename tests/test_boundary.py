@@ -228,7 +228,7 @@ def test_a_controller_registered_outside_is_one_decorator_with_its_settings(tmp_
     assert ep.RunConfig(controller="spin-test").settings("spin-test") == SpinConfig()  # the defaults
     r = ep.simulate(ep.load_scene("square"), cfg)
     assert r.metrics["fraction_outside_domain"] == 0.0 and np.abs(r.arrays["u"]).max() > 0
-    with pytest.raises(ConfigError, match="'spin-test.sped'"):
+    with pytest.raises(ConfigError, match=r"'spin-test\.sped'"):
         config_from_dict({"spin-test": {"sped": 1}}, source="run.toml")
     with pytest.raises(ConfigError, match="'spinn'"):
         config_from_dict({"spinn": {}}, source="run.toml")
