@@ -98,7 +98,7 @@ def esac_case(n: int, K: int, fast: bool, reps: int, seed: int = 0) -> float:
     memory = ErgodicMemory(basis)
     walk = 0.5 + np.cumsum(rng.normal(0.0, 0.01, (1000, n)), axis=0)
     memory.add(np.clip(walk, 0.05, 0.95), 0.01)
-    esac = ESAC(DoubleIntegrator(n), basis, ESACConfig(fast=fast))
+    esac = ESAC(DoubleIntegrator(n), basis, ESACConfig(fast=fast), dt=RunConfig().dt)
     states = [np.concatenate([rng.uniform(0.2, 0.8, n), rng.normal(0.0, 0.3, n)]) for _ in range(16)]
     obs = [Observation(10.0, x, memory, phi_k, grid, target) for x in states]
     i = iter(range(10**9))

@@ -201,8 +201,11 @@ class RunConfig:
         return max(1, int(round(1.0 / (self.estimator_rate * self.dt))))
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain mapping (JSON-ready)."""
-        return dataclasses.asdict(self)
+        """Plain mapping (JSON-ready) that :func:`config_from_dict` reads back: the tables of
+        :attr:`extra` appear under their own names."""
+        d = dataclasses.asdict(self)
+        extra = d.pop("extra")
+        return {**d, **extra}
 
     def replace(self, **changes: Any) -> RunConfig:
         """A copy with some fields changed (validated again)."""

@@ -25,9 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from ergoprobe.config import CONTROLLERS, RunConfig
+from ergoprobe.config import RunConfig
 from ergoprobe.errors import ConfigError
 from ergoprobe.record import atomic_write_bytes, atomic_write_json
+from ergoprobe.registry import CONTROLLERS
 from ergoprobe.world.scene import Scene, load_scene
 
 #: the paper's criterion: every object detected within this many seconds
@@ -63,7 +64,7 @@ class CompareConfig:
     duration
         Simulated seconds per trial.
     controllers
-        Controller names (see ``ergoprobe.config.CONTROLLERS``).
+        Controller names (see ``ergoprobe.registry.CONTROLLERS``).
     seed
         Seed of the initial conditions and of the trials' run seeds.
     jobs
@@ -96,8 +97,9 @@ class CompareConfig:
         if not self.controllers:
             raise ConfigError("name at least one controller", key="controllers")
         for name in self.controllers:
-            if name not in CONTROLLERS:
-                raise ConfigError(f"unknown controller {name!r}; allowed: {', '.join(CONTROLLERS)}", key="controllers")
+            if name not in CONTROLLERS.names():
+                allowed = ", ".join(CONTROLLERS.names())
+                raise ConfigError(f"unknown controller {name!r}; allowed: {allowed}", key="controllers")
         if len(set(self.controllers)) != len(self.controllers):
             raise ConfigError(f"a controller is named twice: {','.join(self.controllers)}", key="controllers")
         self.run.replace(duration=self.duration)  # validates the duration
