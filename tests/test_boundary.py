@@ -242,3 +242,16 @@ def test_defaults_live_in_one_place():
         assert ctrl.u_max == cfg.esac.u_max and ctrl.saturation == cfg.esac.saturation
     world = ep.build(ep.load_scene("square"), cfg).world
     assert world.contact.restitution == cfg.restitution
+
+
+def test_figures_and_captions_share_one_rule_for_snapshot_times():
+    from ergoprobe.record import PAPER_TIMES, snapshot_times, times_text
+
+    assert snapshot_times(30.0) == list(PAPER_TIMES)
+    assert snapshot_times(10.0) == [0.1, 1.0, 2.0, 6.0, 10.0]  # the end is always a panel
+    assert times_text(10.0) == "0.1, 1, 2, 6 and 10 s"
+    for dur in (0.05, 1.5, 10.0, 40.0):
+        ts = snapshot_times(dur)
+        assert ts[-1] == dur and len(times_text(dur).replace(" and ", ", ").split(",")) == len(ts)
+    assert snapshot_times(30.0, (4.5, 5.0, 5.5, 6.0), end=False) == [4.5, 5.0, 5.5, 6.0]
+    assert snapshot_times(3.0, (4.5, 5.0), end=False) == [3.0]

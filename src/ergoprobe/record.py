@@ -15,6 +15,24 @@ from typing import Any
 
 import numpy as np
 
+#: The paper's snapshot times of Figs. 1, diffShapes and mult_obj, seconds.
+PAPER_TIMES = (0.1, 1.0, 2.0, 6.0, 11.0, 30.0)
+
+
+def snapshot_times(duration: float, times: tuple[float, ...] = PAPER_TIMES, end: bool = True) -> list[float]:
+    """The times a figure of a ``duration``-second run shows: those of ``times`` before the
+    end, then the end itself (``end=True``, every figure and caption); with ``end=False``
+    those that fit, or the end alone if none does (a window such as Fig. sine's)."""
+    if not end:
+        return [t for t in times if t <= duration + 1e-9] or [duration]
+    return [*(t for t in times if t < duration - 1e-9), duration]
+
+
+def times_text(duration: float, times: tuple[float, ...] = PAPER_TIMES) -> str:
+    """:func:`snapshot_times` as text, e.g. ``"0.1, 1, 2, 6, 11 and 30 s"``."""
+    ts = snapshot_times(duration, times)
+    return (", ".join(f"{t:g}" for t in ts[:-1]) + " and " if len(ts) > 1 else "") + f"{ts[-1]:g} s"
+
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file and a rename."""

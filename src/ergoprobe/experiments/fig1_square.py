@@ -10,8 +10,8 @@ from typing import Any
 from ergoprobe.experiments.claims import Claim, fmt_spread, spread
 from ergoprobe.experiments.config import ExperimentConfig
 from ergoprobe.experiments.runs import RunSpec, execute, load_result
-from ergoprobe.experiments.sweeps import figure_run, sweep, times_text
-from ergoprobe.record import RunResult
+from ergoprobe.experiments.sweeps import figure_run, sweep
+from ergoprobe.record import RunResult, times_text
 
 TITLE = "Fig. 1: estimating a square"
 #: Gamma must fall below this share of its pre-contact value (the true area) ...

@@ -13,8 +13,8 @@ import numpy as np
 from ergoprobe.experiments.claims import Claim, fmt_spread, spread
 from ergoprobe.experiments.config import ExperimentConfig
 from ergoprobe.experiments.runs import RunSpec, execute, load_metrics, load_result
-from ergoprobe.experiments.sweeps import figure_run, sweep, times_text
-from ergoprobe.record import RunResult
+from ergoprobe.experiments.sweeps import figure_run, sweep
+from ergoprobe.record import RunResult, times_text
 
 TITLE = "Fig. mult_obj: several objects"
 #: The paper's window in which the time is shared among the objects, as shares of 30 s.

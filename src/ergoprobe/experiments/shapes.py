@@ -12,7 +12,8 @@ from ergoprobe.experiments.analysis import gamma_change_split
 from ergoprobe.experiments.claims import Claim, fmt_spread, spread
 from ergoprobe.experiments.config import ExperimentConfig
 from ergoprobe.experiments.runs import RunSpec, execute, load_metrics, load_result
-from ergoprobe.experiments.sweeps import figure_run, sweep, times_text
+from ergoprobe.experiments.sweeps import figure_run, sweep
+from ergoprobe.record import times_text
 
 TITLE = "Fig. diffShapes: diamond and clover"
 FIGURE_SCENES = ("diamond", "clover")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from ergoprobe.experiments.config import ExperimentConfig
 from ergoprobe.experiments.runs import RunSpec, execute, load_result, random_start
-from ergoprobe.record import RunResult
+from ergoprobe.record import PAPER_TIMES, RunResult, times_text  # noqa: F401  (the figures' times)
 from ergoprobe.world.scene import load_scene
 
 #: Sensor flip probability of the noisy sweeps (3 % false positives and negatives).
@@ -44,13 +44,3 @@ def sweep(config: ExperimentConfig, scene: str, noisy: bool = False) -> list[Run
     sc = load_scene(scene)
     name = f"{scene}-{'noisy' if noisy else 'rs'}"
     return [RunSpec(name, random_start(sc, s), cfg, s) for s in range(config.n_seeds)]
-
-
-#: The paper's snapshot times of Figs. 1, diffShapes and mult_obj, seconds.
-PAPER_TIMES = (0.1, 1.0, 2.0, 6.0, 11.0, 30.0)
-
-
-def times_text(duration: float, times: tuple[float, ...] = PAPER_TIMES) -> str:
-    """The snapshot times a figure of a ``duration``-second run shows, e.g. ``"0.1, 1, 2, 6, 11 and 30 s"``."""
-    ts = [t for t in times if t < duration - 1e-9] + [duration]
-    return (", ".join(f"{t:g}" for t in ts[:-1]) + " and " if len(ts) > 1 else "") + f"{ts[-1]:g} s"

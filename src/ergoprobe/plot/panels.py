@@ -108,12 +108,6 @@ def legend_handles(contacts: bool = False) -> list[Line2D]:
     return h
 
 
-def panel_times(duration: float, times: tuple[float, ...]) -> list[float]:
-    """The requested times that fit in a run of ``duration`` seconds (the last snapshot at most)."""
-    out = [t for t in times if t <= duration + 1e-9]
-    return out or [duration]
-
-
 def box_axes(ax: plt.Axes, color: str = "k", lw: float = 3.0) -> None:
     """Frame an axes with a thick border (the paper's boxed final estimate)."""
     for sp in ax.spines.values():

@@ -10,10 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from ergoprobe.plot.common import TRUE, plt, scene_of
-from ergoprobe.plot.panels import box_axes, legend_handles, panel_times, snapshot_panel, true_field
-from ergoprobe.record import RunResult
-
-PAPER_TIMES = (0.1, 1.0, 2.0, 6.0, 11.0, 30.0)
+from ergoprobe.plot.panels import box_axes, legend_handles, snapshot_panel, true_field
+from ergoprobe.record import PAPER_TIMES, RunResult, snapshot_times
 
 
 def _row(fig: plt.Figure, gs, row: int, result: RunResult, times: list[float], label: str):
@@ -53,9 +51,7 @@ def plot_shapes(
         Snapshot times, seconds (clipped to the run's length; the end is always drawn).
     """
     dur = _final_time(results[0])
-    ts = panel_times(dur, times)
-    if ts[-1] < dur - 0.05:
-        ts.append(round(dur, 2))
+    ts = snapshot_times(dur, times)
     fig = plt.figure(figsize=(2.5 * len(ts) + 0.8, 2.75 * len(results) + 0.5), constrained_layout=True)
     gs = fig.add_gridspec(len(results), len(ts))
     rows = []
@@ -88,7 +84,7 @@ def plot_multi(result: RunResult, path: str | Path, times: tuple[float, ...] = P
     scene = scene_of(result.config)
     a, m = result.arrays, result.metrics
     dur = _final_time(result)
-    ts = panel_times(dur, times)
+    ts = snapshot_times(dur, times)
     fig = plt.figure(figsize=(2.5 * len(ts) + 0.8, 5.4), constrained_layout=True)
     gs = fig.add_gridspec(2, len(ts), height_ratios=[2.3, 1])
     axes, im = _row(fig, gs, 0, result, ts, "multi")

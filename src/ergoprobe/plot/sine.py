@@ -11,10 +11,11 @@ from pathlib import Path
 import numpy as np
 
 from ergoprobe.plot.common import plt, scene_of
-from ergoprobe.plot.panels import legend_handles, panel_times, snapshot_panel, true_field
-from ergoprobe.record import RunResult
+from ergoprobe.plot.panels import legend_handles, snapshot_panel, true_field
+from ergoprobe.record import RunResult, snapshot_times
 
-PAPER_TIMES = (4.5, 5.0, 5.5, 6.0)
+#: The paper's Fig. sine window, seconds.
+SINE_TIMES = (4.5, 5.0, 5.5, 6.0)
 
 
 def plot_sine(
@@ -22,7 +23,7 @@ def plot_sine(
     path: str | Path,
     free: Sequence[tuple[float, float]],
     reported: tuple[float, float, float, float] | None,
-    times: tuple[float, ...] = PAPER_TIMES,
+    times: tuple[float, ...] = SINE_TIMES,
 ) -> None:
     """Snapshots with contacts, then Gamma(t) with contact-free stretches.
 
@@ -41,7 +42,7 @@ def plot_sine(
     """
     a = result.arrays
     dur = float(a["snap_t"][-1] + float(result.config["run"]["dt"]))
-    ts = panel_times(dur, times)
+    ts = snapshot_times(dur, times, end=False)
     fig = plt.figure(figsize=(2.9 * len(ts) + 0.8, 6.0), constrained_layout=True)
     gs = fig.add_gridspec(2, len(ts), height_ratios=[2.2, 1])
     axes, im = [], None

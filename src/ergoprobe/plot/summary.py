@@ -22,15 +22,7 @@ from ergoprobe.plot.common import (
     snapshot_index,
     style_axes,
 )
-from ergoprobe.record import RunResult
-
-PAPER_TIMES = (0.1, 1.0, 2.0, 6.0, 11.0, 30.0)
-
-
-def snapshot_times(duration: float, times: tuple[float, ...] = PAPER_TIMES) -> list[float]:
-    """The paper's snapshot times that fit in ``duration`` (the end always included)."""
-    ts = [t for t in times if t < duration - 1e-9]
-    return [*ts, duration]
+from ergoprobe.record import PAPER_TIMES, RunResult, snapshot_times
 
 
 def plot_summary(result: RunResult, path: str | Path | None = None, times: tuple[float, ...] = PAPER_TIMES):
