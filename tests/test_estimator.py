@@ -53,9 +53,9 @@ def test_fast_matches_paper_estimator_on_real_samples(samples):
     paper = PaperSVM().fit(X, y)
     i_fast = iou(estimate_mask(fast, g), true)
     i_paper = iou(estimate_mask(paper, g), true)
-    # on a 30 s sample set the squared hinge and Platt on training values (not 5-fold CV) cut
-    # sparsely sampled corners more than libsvm (measured gap 0.05); on the denser
-    # 8000-sample sets of `ergoprobe bench` the fast estimate is the better one
+    # on a short run's samples the squared hinge and Platt on training values (not 5-fold
+    # CV) cut sparsely sampled corners more than libsvm; on denser sample sets the fast
+    # estimate is the better one
     assert i_fast >= i_paper - 0.06
     assert i_fast >= 0.85
 
@@ -268,3 +268,60 @@ def test_prior_posterior_is_the_posterior_far_from_the_samples():
     far = est.predict_proba(np.array([[0.02, 0.98]]))[0]
     assert est.prior_proba_ == pytest.approx(far, abs=1e-6)
     assert FastSVM().prior_proba_ == 0.5
+
+
+def _ball(rng, m=400, n=2):
+    X = rng.random((m, n))
+    return X, (np.linalg.norm(X - 0.5, axis=1) < 0.3).astype(int)
+
+
+@pytest.mark.parametrize("cls", [FastSVM, PaperSVM])
+def test_fit_forgets_earlier_fits_and_keeps_the_parameters(cls):
+    X, y = _ball(np.random.default_rng(2))
+    fresh = cls().fit(X + 2, y)
+    est = cls().fit(X, y)
+    est.fit(X + 2, y)
+    g = Grid(np.array([[2.0, 3.0], [2.0, 3.0]]), (23, 17))
+    np.testing.assert_array_equal(est.predict_proba(X + 2), fresh.predict_proba(X + 2))
+    np.testing.assert_array_equal(est.predict_proba([[2.5, 2.5]]), fresh.predict_proba([[2.5, 2.5]]))
+    np.testing.assert_array_equal(est.grid_proba(g), fresh.grid_proba(g))
+    np.testing.assert_array_equal(est.grid_decision(g), fresh.grid_decision(g))
+    assert est.predict_proba([[2.5, 2.5]])[0] > 0.5  # the ball's centre is solid
+    assert (est.sigma, est.C) == (0.07, 10.0) and getattr(est, "bounds", None) is None
+
+
+def test_fast_svm_keeps_given_bounds_and_fits_its_own_box():
+    X, y = _ball(np.random.default_rng(3))
+    box = np.array([[0.0, 1.0], [0.0, 1.0]])
+    est = FastSVM(bounds=box).fit(X, y)
+    np.testing.assert_array_equal(est.bounds, [[0.0, 1.0], [0.0, 1.0]])
+    np.testing.assert_array_equal(est.bounds_, box)
+    assert est.bounds_ is not est.bounds
+    own = FastSVM()
+    own.partial_fit(X, y)
+    own.partial_fit(X[:5] + 0.001, y[:5])  # partial_fit keeps the box of the first batch
+    assert own.bounds is None
+    np.testing.assert_array_equal(own.bounds_, ep.estimate.base.bounds_from_samples(X))
+    own.fit(X * 0.5, y)  # fit takes a new box, and forgets the platt warm start and the caches
+    np.testing.assert_array_equal(own.bounds_, ep.estimate.base.bounds_from_samples(X * 0.5))
+    single = FastSVM().fit(X, y).fit(X, np.zeros(len(X), dtype=int))  # nothing of the first fit is left
+    assert not single.fitted_ and not hasattr(single, "A_") and not hasattr(single, "f_train_")
+    assert not single.V_.any() and single.prior_proba_ == pytest.approx(1.0 / (len(X) + 2))
+
+
+def test_estimators_declare_level_and_reach():
+    from ergoprobe.estimate import GPShape
+    from ergoprobe.estimate.base import auto_level_of, reach_of
+
+    assert FastSVM.auto_level == "contacts" and auto_level_of(FastSVM()) == "contacts"
+    assert PaperSVM.auto_level == 0.5 and GPShape.auto_level == 0.5
+    rng = np.random.default_rng(1)
+    X = rng.random((400, 2)) * 0.2 + 0.4  # all samples in the middle, mostly contact
+    y = (np.linalg.norm(X - 0.5, axis=1) < 0.09).astype(int)
+    est = FastSVM(bounds=[[0, 1], [0, 1]], sigma=0.05).fit(X, y)
+    p = est.prior_proba_
+    # restricted around the samples exactly when the posterior far from data reaches the level
+    assert est.reach(p) == reach_of(est, p) == pytest.approx(0.1)
+    assert est.reach(np.nextafter(p, 1.0)) is None
+    assert PaperSVM().fit(X, y).reach(0.0) is None
+    assert GPShape(bounds=[[0, 1], [0, 1]]).fit(X, y).reach(0.0) is None

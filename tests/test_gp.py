@@ -193,6 +193,31 @@ def test_square_closed_loop_with_the_gp():
     r = ep.simulate(ep.load_scene("square"), ep.RunConfig(duration=8.0, estimator="gp"), seed=0)
     m = r.metrics
     assert m["iou"] >= 0.85
-    assert m["area_error"] <= 0.15  # 0.12 measured at 8 s (30 s: IoU 0.97, area error 2 %)
+    assert m["area_error"] <= 0.15
     assert m["fraction_outside_domain"] == 0.0
     assert m["n_contacts"] > 20
+
+
+def test_fit_forgets_earlier_fits_and_keeps_the_parameters():
+    rng = np.random.default_rng(5)
+    X = rng.random((500, 2))
+    y = (np.linalg.norm(X - 0.5, axis=1) < 0.3).astype(int)
+    g = Grid(UNIT + 2.0, (23, 17))
+    for kwargs in ({}, {"likelihood": "gaussian"}):
+        fresh = GPShape(**kwargs).fit(X + 2, y)
+        est = GPShape(**kwargs).fit(X, y)
+        est.grid_posterior(Grid(UNIT, (23, 17)))  # fills the cache of the first fit
+        est.fit(X + 2, y)
+        np.testing.assert_array_equal(est.predict_proba(X + 2), fresh.predict_proba(X + 2))
+        np.testing.assert_array_equal(est.grid_proba(g), fresh.grid_proba(g))
+        np.testing.assert_array_equal(est.target(g), fresh.target(g))
+        np.testing.assert_array_equal(est.bounds_, fresh.bounds_)
+        assert est.bounds is None and est.sigma == 0.1 and est.inducing is None and est.cell is None
+        assert est.predict_proba([[2.5, 2.5]])[0] > 0.5  # the ball's centre is solid
+    # given bounds are kept as given; a single-class fit leaves nothing of the earlier one
+    box = UNIT.copy()
+    est = GPShape(bounds=box).fit(X, y)
+    np.testing.assert_array_equal(est.bounds, UNIT)
+    assert est.bounds_ is not est.bounds
+    est.fit(X, np.zeros(len(X), dtype=int))
+    assert not est.fitted_ and not hasattr(est, "Sigma_") and not hasattr(est, "newton_steps_")

@@ -9,15 +9,20 @@ message naming the estimator and the broken rule. Depends on numpy and :mod:`erg
 from __future__ import annotations
 
 import copy
+import numbers
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-from ergoprobe.estimate.base import Estimator
+from ergoprobe._world_checks import check_controller, check_world
 from ergoprobe.grid import Grid
 
+__all__ = ["check_controller", "check_estimator", "check_world"]
+
 _GRIDS = {2: (23, 17), 3: (9, 8, 7)}  # uneven, so that a transposed axis shows
+#: The members of :class:`~ergoprobe.estimate.base.Estimator` an estimator must have;
+#: ``auto_level`` and ``reach`` are optional (checked when present).
 _PROTOCOL = (
     "fitted_",
     "fit",
@@ -81,6 +86,76 @@ def _outputs(est: Any, X: np.ndarray, grid: Grid) -> dict[str, np.ndarray]:
     }
 
 
+def _params(est: Any) -> dict[str, Any]:
+    """Copies of the public attributes that do not end in ``_``: the constructor parameters."""
+    out = {}
+    for key, v in getattr(est, "__dict__", {}).items():
+        if key.startswith("_") or key.endswith("_"):
+            continue
+        try:
+            out[key] = copy.deepcopy(v)
+        except Exception:
+            out[key] = v
+    return out
+
+
+def _same(a: Any, b: Any, depth: int = 0) -> bool:
+    """Equality that understands numpy arrays (NaN equal to NaN), containers and plain objects."""
+    if a is b:
+        return True
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        if not (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)) or a.shape != b.shape or a.dtype != b.dtype:
+            return False
+        try:
+            return bool(np.array_equal(a, b, equal_nan=True))
+        except TypeError:  # object arrays
+            return all(_same(x, y, depth + 1) for x, y in zip(a.ravel(), b.ravel(), strict=True))
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, float):
+        return a == b or (np.isnan(a) and np.isnan(b))
+    if isinstance(a, list | tuple):
+        return len(a) == len(b) and all(_same(x, y, depth + 1) for x, y in zip(a, b, strict=True))
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k], depth + 1) for k in a)
+    if type(a).__eq__ is object.__eq__:  # identity equality: compare what the objects hold
+        if depth > 8 or not hasattr(a, "__dict__"):
+            return True
+        return _same(vars(a), vars(b), depth + 1)
+    try:
+        return bool(np.all(a == b))
+    except Exception:
+        return False
+
+
+def _check_params(name: str, what: str, before: dict[str, Any], est: Any) -> None:
+    """Rule: ``fit`` and ``partial_fit`` leave the constructor parameters as they were."""
+    now = getattr(est, "__dict__", {})
+    for key, v in before.items():
+        if key not in now:
+            _fail(name, f"{what} deleted the constructor parameter {key!r}")
+        if not _same(v, now[key]):
+            _fail(
+                name,
+                f"{what} changed the constructor parameter {key!r} ({v!r} -> {now[key]!r}); parameters "
+                "must stay as given, what a fit computes belongs in attributes ending in '_'",
+            )
+
+
+def _check_capabilities(name: str, tag: str, est: Any) -> None:
+    """``auto_level`` and ``reach(0.5)`` where the estimator has them (both optional)."""
+    if hasattr(est, "auto_level"):
+        lvl = est.auto_level
+        number = isinstance(lvl, numbers.Real) and not isinstance(lvl, bool)
+        if not (lvl == "contacts" if isinstance(lvl, str) else number and 0.0 < float(lvl) < 1.0):
+            _fail(name, f"auto_level is {lvl!r}, expected 'contacts' or a number in (0, 1)")
+    if hasattr(est, "reach"):
+        r = est.reach(0.5)
+        number = isinstance(r, numbers.Real) and not isinstance(r, bool)
+        if r is not None and not (number and np.isfinite(r) and r > 0):
+            _fail(name, f"{tag}: reach(0.5) is {r!r}, expected None or a positive finite radius")
+
+
 def _rejects(name: str, what: str, call: Callable[..., Any], *args: Any) -> None:
     try:
         call(*args)
@@ -107,10 +182,15 @@ def check_estimator(
     cell centres; ``target(grid, grid_proba(grid))`` equals ``target(grid)`` and is a
     finite, non-negative score with positive mass; the training accuracy of ``P >= 0.5`` is
     at least ``min_accuracy``; the same input gives the same output, from a fresh estimator
-    and on refitting one; single-class input leaves ``fitted_`` False with constant
-    (uniform) outputs; NaN or infinite positions, labels outside {0, 1} and a wrong number
-    of columns raise ``ValueError`` and leave a fitted estimator unchanged; ``partial_fit``
-    on two batches matches ``fit`` on both within ``partial_atol`` in probability.
+    and on refitting one; ``fit`` forgets earlier fits (after a fit on the unit box, a fit
+    on the same samples moved by 2 gives what a fresh estimator gives on them, to
+    ``1e-12``); ``fit`` and ``partial_fit`` leave the constructor parameters (the public
+    attributes not ending in ``_``) unchanged; single-class input leaves ``fitted_`` False
+    with constant (uniform) outputs; NaN or infinite positions, labels outside {0, 1} and a
+    wrong number of columns raise ``ValueError`` and leave a fitted estimator unchanged;
+    ``partial_fit`` on two batches matches ``fit`` on both within ``partial_atol`` in
+    probability; where the estimator has them, ``auto_level`` is ``"contacts"`` or a number
+    in (0, 1) and ``reach(0.5)`` after a fit is ``None`` or a positive finite radius.
 
     Parameters
     ----------
@@ -140,15 +220,18 @@ def check_estimator(
         tag = f"{n}D"
 
         est = make()
-        if not isinstance(est, Estimator):
-            missing = [a for a in _PROTOCOL if not hasattr(est, a)]
+        missing = [a for a in _PROTOCOL if not hasattr(est, a)]
+        if missing:
             _fail(name, f"does not implement the Estimator protocol (missing {', '.join(missing)})")
         if est.fitted_:
             _fail(name, "a fresh estimator has fitted_ = True")
+        params = _params(est)
         if est.fit(X, y) is not est:
             _fail(name, f"{tag}: fit(X, y) did not return self")
+        _check_params(name, f"{tag}: fit", params, est)
         if est.fitted_ is not True:
             _fail(name, f"{tag}: fitted_ is not True after fitting both classes")
+        _check_capabilities(name, tag, est)
 
         out = _outputs(est, X, grid)
         _finite_in(name, f"{tag}: predict_proba(X)", out["predict_proba"], (m,), 0.0, 1.0)
@@ -213,9 +296,29 @@ def check_estimator(
         # partial_fit on two batches = fit on both
         h = m // 2
         inc = make()
+        inc_params = _params(inc)
         if inc.partial_fit(X[:h], y[:h]) is not inc:
             _fail(name, f"{tag}: partial_fit did not return self")
         inc.partial_fit(X[h:], y[h:])
+        _check_params(name, f"{tag}: partial_fit", inc_params, inc)
         diff = float(np.max(np.abs(inc.grid_proba(grid) - out["grid_proba"])))
         if diff > partial_atol:
             _fail(name, f"{tag}: partial_fit on two batches differs from fit by {diff:.3g} > {partial_atol} in P")
+
+        # fit forgets earlier fits: after the fits on A, a fit on B (A moved to another box,
+        # the ball with it) gives what a fresh estimator fitted on B gives
+        XB = X + 2.0
+        grid_b = Grid(np.array([[2.0, 3.0]] * n), _GRIDS[n])
+        fresh_b = _outputs(make().fit(XB, y), XB, grid_b)
+        est.fit(XB, y)
+        _check_params(name, f"{tag}: a second fit", params, est)
+        after_a = _outputs(est, XB, grid_b)
+        for key, v in fresh_b.items():
+            w = after_a[key]
+            if v.shape != w.shape or not np.allclose(w, v, rtol=1e-12, atol=1e-12):
+                err = float(np.max(np.abs(w - v))) if v.shape == w.shape else np.nan
+                _fail(
+                    name,
+                    f"{tag}: fit does not forget earlier fits: after a fit on other data, {key} differs from "
+                    f"a fresh estimator's on the same samples (max diff {err:.3g})",
+                )

@@ -4,6 +4,10 @@ Scikit-learn style: ``fit(X, y) -> self`` on all samples, ``partial_fit(X_new, y
 self`` on the samples since the last call (the closed loop uses it), then
 ``decision_function``, ``predict_proba`` and ``target`` on a grid. Until both classes are
 seen there is nothing to classify and the target is uniform (the paper starts from uniform).
+
+Parameters and fitted state follow scikit-learn's rule: the constructor stores its
+parameters and nothing ever changes them; what a fit computes ends in ``_`` (``bounds_``,
+``fitted_``); ``fit`` forgets every earlier fit, ``partial_fit`` builds on it.
 Depends on numpy and :mod:`ergoprobe.grid`.
 """
 
@@ -26,9 +30,19 @@ class Estimator(Protocol):
     ----------
     fitted_ : bool
         True once both classes were seen and a boundary was fitted.
+    auto_level : str or float
+        What the run setting ``estimate_level = "auto"`` resolves to for this estimator:
+        ``"contacts"`` (the posterior level through the surface contacts,
+        :func:`contact_level`) or a posterior level in (0, 1). A class attribute.
+
+    ``auto_level`` and :meth:`reach` describe how the loop reports the estimate; an
+    estimator may leave them out (``isinstance(obj, Estimator)`` is then False, but the
+    loop and :func:`ergoprobe.testing.check_estimator` accept it): read them with
+    :func:`auto_level_of` and :func:`reach_of`, which supply the defaults.
     """
 
     fitted_: bool
+    auto_level: str | float
 
     def fit(self, X: Points, y: Array) -> Estimator:
         """Fit on all samples ``X`` ``(m, n)``, labels ``y`` ``(m,)`` in {0, 1}."""
@@ -61,6 +75,39 @@ class Estimator(Protocol):
         so that an estimator whose target is the posterior does not evaluate it twice.
         """
         ...
+
+    def reach(self, level: float) -> float | None:
+        """Radius (workspace units) around the samples to which the reported solid
+        ``{P >= level}`` is restricted (:func:`within_reach`), or ``None`` for no restriction.
+
+        Not ``None`` when this estimator's posterior far from all data reaches ``level``:
+        the unexplored workspace would then be reported solid without any evidence there.
+        """
+        ...
+
+
+#: ``auto_level`` of an estimator that does not say: the paper's ``P = 0.5``.
+DEFAULT_AUTO_LEVEL = 0.5
+
+
+def auto_level_of(estimator: object) -> str | float:
+    """``estimator.auto_level``, or :data:`DEFAULT_AUTO_LEVEL` for an estimator without it."""
+    return getattr(estimator, "auto_level", DEFAULT_AUTO_LEVEL)
+
+
+def reach_of(estimator: object, level: float) -> float | None:
+    """``estimator.reach(level)``, or ``None`` (no restriction) for an estimator without it."""
+    reach = getattr(estimator, "reach", None)
+    return None if reach is None else reach(level)
+
+
+def forget_fit(estimator: object) -> None:
+    """Delete what earlier fits computed: every instance attribute whose name ends in ``_``
+    (fitted state) or starts with ``_`` (caches, private state). The constructor parameters,
+    public names without a trailing ``_``, stay. ``fit`` calls it first and then sets the
+    initial state again, so that it forgets everything from earlier fits."""
+    for key in [k for k in vars(estimator) if k.startswith("_") or k.endswith("_")]:
+        delattr(estimator, key)
 
 
 def check_samples(X: Points, y: Array, n: int | None = None) -> tuple[Points, Array]:
@@ -142,8 +189,8 @@ def estimate_mask(estimator: Estimator, grid: Grid) -> np.ndarray:
 #: at the surface, so the level never rises above the paper's 0.5 (a median above it comes
 #: from one spot hit over and over, which the posterior rates as deep solid); the floor
 #: keeps a surface that was slid along for a long time from inflating the rest of the
-#: shape, whose posterior at the surface is higher (measured: 0.1 lets the triangle's
-#: slanted edges bulge, 0.2 gives the disc back part of its shrinkage).
+#: shape, whose posterior at the surface is higher. A lower floor lets slanted edges
+#: bulge, a higher one gives back part of the shrinkage the anchoring removes.
 LEVEL_RANGE = (0.15, 0.5)
 
 
@@ -153,8 +200,8 @@ def contact_level(proba: GridValues, counts: Array, default: float = 0.5) -> flo
     A contact reading taken while the probe is stopped by a surface lies on that surface,
     so the estimated boundary should pass through such points. The posterior there is not
     0.5: a probe sliding along a surface also reads "no contact" a hair outside it, many
-    times for each contact, so Platt's ``P = 0.5`` lies inside the solid (a disc of radius
-    0.15 comes out 5 % small; with position noise far more). The level is the
+    times for each contact, so Platt's ``P = 0.5`` lies inside the solid and the estimate
+    comes out small (more so with position noise). The level is the
     count-weighted median of the posterior over the cells that hold surface contacts, kept
     in :data:`LEVEL_RANGE`. Cost: one pass over the grid, whatever the number of contacts.
 

@@ -15,23 +15,23 @@ Either way the estimated shape is the zero level set of the posterior mean ``mu(
 GP target) with the boundary likelihood ``4 Phi(mu) (1 - Phi(mu))`` (see :meth:`GPShape.target`:
 variance alone only covers the workspace, as it does not depend on the labels and is as low
 next to a surface as in explored free space). The classifier is the default because
-regression on one-sided data is biased: free samples outnumber contacts tenfold near a
+regression on one-sided data is biased: free samples far outnumber contacts near a
 surface (a probe cannot sample the inside of a solid), and least squares moves the zero
 level set into the object; the probit likelihood stops counting a free sample once it is
 classified with confidence, much as the SVM's hinge loss does.
 
-Why this approximation: an exact GP costs ``O(N^3)`` in the raw samples (14 s to fit 8,000
-points with scikit-learn). Here the raw samples are counted per cell of a fine grid
-(:class:`~ergoprobe.estimate.svm.CellStore`; the samples of one label in one cell are one
-observation at the cell centre with weight ``w(count)``), and the GP is the deterministic
-training conditional (DTC, Quinonero-Candela & Rasmussen 2005) on a tensor grid of ``m``
-inducing points covering the workspace. The kernel, the count grid and the inducing grid are
-all separable, so ``K_um W K_mu`` is a chain of per-axis contractions whose cost depends on
-the grids, not on the number of samples: in 2D a Newton step costs
-``O(G m_1^2 + N_1 m^2 + m^3)`` (``G = N_1 N_2`` count cells, ``m = m_1^2`` inducing points)
-at 10 samples or at 100,000, and updates warm-start from the previous mode. Local GPs or a
-subset of data would also be bounded, but they seam the estimate or forget samples; DTC
-keeps every sample. When the observations lie on the inducing points (count grid equal to
+Why this approximation: an exact GP costs ``O(N^3)`` in the raw samples, which a closed loop
+gathering thousands of them cannot refit at every update. Here the raw samples are counted
+per cell of a fine grid (:class:`~ergoprobe.estimate.svm.CellStore`; the samples of one
+label in one cell are one observation at the cell centre with weight ``w(count)``), and the
+GP is the deterministic training conditional (DTC, Quinonero-Candela & Rasmussen 2005) on
+a tensor grid of ``m`` inducing points covering the workspace. The kernel, the count grid
+and the inducing grid are all separable, so ``K_um W K_mu`` is a chain of per-axis
+contractions whose cost depends on the grids, not on the number of samples: in 2D a Newton
+step costs ``O(G m_1^2 + N_1 m^2 + m^3)`` (``G = N_1 N_2`` count cells, ``m = m_1^2``
+inducing points) at 10 samples or at 100,000, and updates warm-start from the previous mode.
+Local GPs or a subset of data would also be bounded, but they seam the estimate or forget
+samples; DTC keeps every sample. When the observations lie on the inducing points (count grid equal to
 the inducing grid) DTC is the exact GP, which the tests check against scikit-learn
 (regression) and a dense Laplace classifier.
 Depends on numpy and scipy.
@@ -49,7 +49,7 @@ from scipy.special import log_ndtr, ndtr
 from ergoprobe._threads import one_blas_thread
 from ergoprobe._types import Array, GridValues, Points
 from ergoprobe.errors import ConfigError
-from ergoprobe.estimate.base import bounds_from_samples, check_samples
+from ergoprobe.estimate.base import bounds_from_samples, check_samples, forget_fit
 from ergoprobe.estimate.svm import CellStore
 from ergoprobe.grid import Grid
 
@@ -207,7 +207,8 @@ class GPShape:
         Width of the strip along the workspace walls left out of the target (a probe kept
         off the walls by the controller's barrier cannot reduce the variance there).
     bounds
-        ``(n, 2)`` workspace box; taken from the first samples (padded 5 %) when ``None``.
+        ``(n, 2)`` workspace box; when ``None``, each :meth:`fit` takes it from its samples
+        (padded 5 %) and a :meth:`partial_fit` on an unfitted estimator from its first batch.
     tol
         Newton convergence: the largest change of ``f`` at the observations.
 
@@ -215,6 +216,8 @@ class GPShape:
     ----------
     fitted_ : bool
         True once both classes were seen.
+    bounds_ : numpy.ndarray
+        ``(n, 2)`` box of the count and inducing grids (``bounds``, or taken from the samples).
     alpha_ : numpy.ndarray
         ``(m,)`` inducing weights, ``mu(x) = m0 + k_u(x)^T alpha_``.
     Sigma_ : numpy.ndarray
@@ -223,7 +226,15 @@ class GPShape:
         Newton steps taken by the last update (0 for regression).
     n_samples_, n_train_ : int
         Raw samples seen; occupied (cell, label) pairs.
+
+    :meth:`fit` forgets everything from earlier fits (scikit-learn's rule); the parameters
+    are never changed.
     """
+
+    auto_level = 0.5
+    """``estimate_level = "auto"`` keeps the paper's ``{P >= 0.5} = {mu >= 0}``. The GP's
+    posterior far from data is its prior, which lies above a level anchored at the surface
+    contacts: anchoring would fill the unexplored workspace."""
 
     def __init__(
         self,
@@ -260,23 +271,32 @@ class GPShape:
         self.margin = margin
         self.bounds = None if bounds is None else np.asarray(bounds, dtype=float)
         self.tol = tol
+        self._reset()
+
+    def _reset(self) -> None:
+        """Back to the unfitted state: everything earlier fits computed is dropped."""
+        forget_fit(self)
         self.fitted_ = False
         self.store_: CellStore | None = None
         self._cache: tuple[int, Grid, Array, Array] | None = None
         self._version = 0
 
+    def reach(self, level: float) -> float | None:
+        """``None``: the reported estimate is not restricted around the samples (the prior
+        mean, not the data, sets the posterior far from all samples)."""
+        return None
+
     # -- data ------------------------------------------------------------------------------------
     def _ensure_store(self, X: Points) -> CellStore:
         if self.store_ is None:
-            if self.bounds is None:
-                self.bounds = bounds_from_samples(X)
-            L = self.bounds[:, 1] - self.bounds[:, 0]
+            self.bounds_ = bounds_from_samples(X) if self.bounds is None else self.bounds.copy()
+            L = self.bounds_[:, 1] - self.bounds_[:, 0]
             three = len(L) == 3
             cell = self.cell if self.cell is not None else (0.02 if three else 0.01)
             m1 = self.inducing if self.inducing is not None else (10 if three else 16)
             shape = tuple(max(1, int(np.ceil(Li / cell - 1e-9))) for Li in L)
-            self.store_ = CellStore(Grid(self.bounds, shape))
-            self.inducing_grid_ = Grid(self.bounds, (m1,) * len(L))
+            self.store_ = CellStore(Grid(self.bounds_, shape))
+            self.inducing_grid_ = Grid(self.bounds_, (m1,) * len(L))
             self._setup()
         return self.store_
 
@@ -298,15 +318,16 @@ class GPShape:
 
     def fit(self, X: Points, y: Array) -> GPShape:
         """Fit on all samples ``X`` ``(m, n)`` with labels ``y`` ``(m,)`` in {0, 1}."""
-        X, y = check_samples(X, y)
-        self.store_ = None
+        X, y = check_samples(X, y, None if self.bounds is None else self.bounds.shape[0])
+        self._reset()
         self._ensure_store(X).add(X, y)
         with one_blas_thread():
             return self._refit(max_steps=100)
 
     def partial_fit(self, X: Points, y: Array) -> GPShape:
         """Add samples and refit, warm-started (the same mode as :meth:`fit` once converged)."""
-        X, y = check_samples(X, y, None if self.store_ is None else self.store_.grid.n)
+        n = self.store_.grid.n if self.store_ is not None else (None if self.bounds is None else self.bounds.shape[0])
+        X, y = check_samples(X, y, n)
         self._ensure_store(X).add(X, y)
         with one_blas_thread():
             return self._refit(max_steps=self.newton_steps)

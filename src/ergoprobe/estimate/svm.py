@@ -33,7 +33,7 @@ import numpy as np
 
 from ergoprobe._threads import one_blas_thread
 from ergoprobe._types import Array, GridValues, Points
-from ergoprobe.estimate.base import bounds_from_samples, check_samples
+from ergoprobe.estimate.base import bounds_from_samples, check_samples, forget_fit
 from ergoprobe.estimate.platt import platt_fit, platt_proba
 from ergoprobe.grid import Grid
 
@@ -114,7 +114,8 @@ class FastSVM:
         contact, which with counts pulls the boundary inside), ``"sqrt"`` (``sqrt(count)``: a
         spot sampled over and over does not drown the rest) or ``"one"``.
     bounds
-        ``(n, 2)`` workspace box; from the first samples (padded by 5 %) when ``None``.
+        ``(n, 2)`` workspace box; when ``None``, each :meth:`fit` takes it from its samples
+        (padded by 5 %) and a :meth:`partial_fit` on an unfitted estimator from its first batch.
     rank_tol
         Eigenvalues of the per-axis Gram matrices below ``rank_tol * max`` are dropped.
     newton_steps, cg_steps, tol
@@ -126,7 +127,27 @@ class FastSVM:
     exact_share
         A :meth:`partial_fit` batch larger than this share of the samples already seen is
         fitted to convergence, like :meth:`fit`.
+
+    Attributes
+    ----------
+    fitted_ : bool
+        True once both classes were seen.
+    bounds_ : numpy.ndarray
+        ``(n, 2)`` box of the training grid (``bounds``, or taken from the samples).
+    store_ : CellStore or None
+        The counted samples; ``None`` before the first fit.
+    V_, intercept_, A_, B_ : numpy.ndarray, float
+        Kernel expansion in the grid's feature space, its intercept and Platt's ``A, B``.
+
+    :meth:`fit` forgets everything from earlier fits (scikit-learn's rule); the parameters
+    are never changed.
     """
+
+    auto_level = "contacts"
+    """``estimate_level = "auto"`` anchors the level at the surface contacts
+    (:func:`~ergoprobe.estimate.base.contact_level`): a probe sliding along a surface reads
+    many "no contact" samples a hair outside it for each contact, so this estimator's
+    posterior at the surface contacts lies below 0.5 and ``{P >= 0.5}`` would shrink the shape."""
 
     def __init__(
         self,
@@ -156,6 +177,11 @@ class FastSVM:
         self.cg_steps = int(cg_steps)
         self.tol = float(tol)
         self.exact_share = float(exact_share)
+        self._reset()
+
+    def _reset(self) -> None:
+        """Back to the unfitted state: everything earlier fits computed is dropped."""
+        forget_fit(self)
         self.fitted_ = False
         self.store_: CellStore | None = None
         self._platt: tuple[float, float] | None = None
@@ -164,11 +190,10 @@ class FastSVM:
     # -- data ----------------------------------------------------------------------------------
     def _setup(self, X: Points) -> CellStore:
         if self.store_ is None:
-            if self.bounds is None:
-                self.bounds = bounds_from_samples(X)
-            L = self.bounds[:, 1] - self.bounds[:, 0]
+            self.bounds_ = bounds_from_samples(X) if self.bounds is None else self.bounds.copy()
+            L = self.bounds_[:, 1] - self.bounds_[:, 0]
             shape = tuple(max(1, int(np.ceil(Li / self.cell - 1e-9))) for Li in L)
-            grid = Grid(self.bounds, shape)
+            grid = Grid(self.bounds_, shape)
             self.store_ = CellStore(grid)
             # exact feature map of the kernel on the training grid, one factor per axis
             self.P_: list[Array] = []
@@ -187,9 +212,7 @@ class FastSVM:
     def fit(self, X: Points, y: Array) -> FastSVM:
         """Fit on all samples (forgets earlier ones): ``X`` ``(m, n)``, ``y`` ``(m,)`` in {0, 1}."""
         X, y = check_samples(X, y, None if self.bounds is None else self.bounds.shape[0])
-        self.store_ = None
-        self._platt = None
-        self.fitted_ = False
+        self._reset()
         self._setup(X).add(X, y)
         with one_blas_thread():
             return self._refit(exact=True)
@@ -366,6 +389,17 @@ class FastSVM:
         if not self.fitted_:
             return float(getattr(self, "rate_", 0.5))
         return float(platt_proba(np.array([self.intercept_]), self.A_, self.B_)[0])
+
+    def reach(self, level: float) -> float | None:
+        """Two kernel widths when the posterior far from all data (:attr:`prior_proba_`)
+        reaches ``level``, else ``None``.
+
+        A probe that pushed against one object for a long time gathers more contact than
+        free samples, the intercept turns positive and ``{P >= level}`` would take in the
+        unexplored workspace; beyond two kernel widths of every sample the kernel expansion
+        has faded and the estimate there is the intercept alone, not evidence.
+        """
+        return 2.0 * self.sigma if self.prior_proba_ >= level else None
 
     def predict_proba(self, X: Points) -> Array:
         """``P(y=1|x)`` by eq. 12 at points ``X`` ``(m, n)``, ``(m,)``."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ergoprobe._types import Array, GridValues, Points
-from ergoprobe.estimate.base import check_samples
+from ergoprobe.estimate.base import check_samples, forget_fit
 from ergoprobe.grid import Grid
 
 
@@ -25,15 +25,32 @@ class PaperSVM:
         SVM box constraint.
     random_state
         Seed of the cross-validation folds.
+
+    :meth:`fit` forgets everything from earlier fits (scikit-learn's rule); the parameters
+    are never changed.
     """
+
+    auto_level = 0.5
+    """``estimate_level = "auto"`` keeps the paper's ``P = 0.5``: the cross-validated Platt
+    posterior (the sigmoid fitted on held-out decision values) already lies at or above 0.5
+    at the surface contacts, so ``{P >= 0.5}`` reaches them without anchoring the level."""
 
     def __init__(self, sigma: float = 0.07, C: float = 10.0, random_state: int = 0):
         self.sigma = sigma
         self.C = C
         self.random_state = random_state
+        self._reset()
+
+    def _reset(self) -> None:
+        """Back to the unfitted state: everything earlier fits computed is dropped."""
+        forget_fit(self)
         self.fitted_ = False
         self._X = np.empty((0, 0))
         self._y = np.empty(0, dtype=np.int8)
+
+    def reach(self, level: float) -> float | None:
+        """``None``: the reported estimate is not restricted around the samples."""
+        return None
 
     def _model(self):
         from sklearn.calibration import CalibratedClassifierCV
@@ -47,6 +64,7 @@ class PaperSVM:
 
     def fit(self, X: Points, y: Array) -> PaperSVM:
         X, y = check_samples(X, y)
+        self._reset()
         self._X, self._y = X.copy(), y.copy()
         return self._refit()
 
