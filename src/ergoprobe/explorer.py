@@ -248,6 +248,8 @@ class Explorer:
             self.proba = self.estimator.grid_proba(tg)
             self.level = self._level(self.proba, self._surface_tg)
             self.solid = shape_mask(self.proba, self.level)
+            if self.controller is None:
+                return  # offline estimation: nothing steers by the target
             rho = None if self.hits is None else self.hits.rho
             self.target = posterior_target(
                 self.estimator.target(tg, self.proba), self.solid, tg, self.config.target, rho
