@@ -40,7 +40,7 @@ Depends on numpy and scipy.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, lapack
@@ -52,6 +52,10 @@ from ergoprobe.errors import ConfigError
 from ergoprobe.estimate.base import bounds_from_samples, check_samples, forget_fit
 from ergoprobe.estimate.svm import CellStore
 from ergoprobe.grid import Grid
+from ergoprobe.registry import register_estimator
+
+if TYPE_CHECKING:
+    from ergoprobe.config import RunConfig
 
 _JITTER = 1e-8  # added to each per-axis inducing Gram matrix K_i
 WEIGHTS = ("sqrt", "count", "one")
@@ -558,3 +562,11 @@ class GPShape:
                 b[tuple(index)] = 0.0
         beta = self.boundary
         return (1.0 - beta) * v / max(float(v.sum()), 1e-300) + beta * b / max(float(b.sum()), 1e-300)
+
+
+@register_estimator("gp", settings=GPConfig)
+def make_gp(bounds: Array, config: RunConfig) -> GPShape:
+    """The GP estimate, whose target is its own uncertainty (paper Fig. gp_svm)."""
+    # the target leaves out the wall strip that the controller's barrier keeps the probe from
+    kw = config.settings("gp").estimator_kwargs(bounds.shape[0])
+    return GPShape(bounds=bounds, margin=config.settings("esac").barrier_margin, **kw)

@@ -7,11 +7,18 @@ against; its update cost grows with the number of samples. Depends on scikit-lea
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ergoprobe._types import Array, GridValues, Points
 from ergoprobe.estimate.base import check_samples, forget_fit
+from ergoprobe.estimate.svm import EstimatorConfig
 from ergoprobe.grid import Grid
+from ergoprobe.registry import register_estimator
+
+if TYPE_CHECKING:
+    from ergoprobe.config import RunConfig
 
 
 class PaperSVM:
@@ -107,3 +114,10 @@ class PaperSVM:
     def target(self, grid: Grid, proba: GridValues | None = None) -> GridValues:
         """The posterior ``P(y=1|x)`` on the grid (paper section IV-B)."""
         return self.grid_proba(grid) if proba is None else proba
+
+
+@register_estimator("svm-paper", settings=EstimatorConfig, key="svm")
+def make_paper_svm(bounds: Array, config: RunConfig) -> PaperSVM:
+    """The paper-faithful reference: scikit-learn's SVC refitted on every sample, 5-fold Platt."""
+    s = config.settings("svm")
+    return PaperSVM(sigma=s.sigma_for(bounds.shape[0]), C=s.C)

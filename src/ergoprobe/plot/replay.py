@@ -26,7 +26,9 @@ def _title(result: RunResult) -> str:
     m = result.metrics
     head = f"{Path(str(result.config.get('log', 'log'))).name}: {m.get('n_samples', 0)} readings, "
     head += f"{m.get('n_contacts', 0)} contacts; estimate P >= {m.get('estimate_level', 0.5):.2f}"
-    if "iou" in m:
+    if "volume_iou" in m:
+        head += f"\nvolume IoU {m['volume_iou']:.3f}, volume error {100 * m['volume_error']:.1f} %"
+    elif "iou" in m:
         head += f"\nIoU {m['iou']:.3f}, area error {100 * m['area_error']:.1f} %"
     return head
 
