@@ -1,6 +1,6 @@
 """One BLAS thread around small linear algebra: at the loop's sizes threads only add
-synchronisation, and on a loaded machine they cost a hundred times more (measured: a GP
-update took 2 s instead of 20 ms, an SVM update 7 ms instead of 0.3 ms)."""
+synchronisation, and on a loaded machine their waits can cost far more than the work
+(docs/tuning.md has the measurements)."""
 
 from __future__ import annotations
 

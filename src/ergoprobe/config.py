@@ -186,11 +186,10 @@ class RunConfig:
     def blocked_depth_for(self, dim: int) -> float:
         """Depth of the blocked-motion sample in ``dim`` dimensions (0: none).
 
-        Measured over 10 random starts per shape, 30 s: in 2D 0.01 beats 0.03 on every
-        polygon (mean IoU 0.937 against 0.920) and 0 makes holes; with position noise 0.02 a
-        depth of 0.01 lies inside the noise and the estimate collapses (median IoU 0.48
-        against 0.80 at 0.03); in 3D, on the torus's 0.02 training cells, 0.03 gives volume
-        IoU 0.91 and 0.01 gives 0.78.
+        Shallow enough that the sample stays inside thin parts and near corners, deep
+        enough to clear the position noise (a sample within the noise of the surface is as
+        often outside the object as inside); 3D's coarser training cells need a deeper
+        sample. The measurements behind the defaults are in docs/tuning.md.
         """
         depth = self.blocked_depth_3d if dim == 3 else self.blocked_depth
         return max(depth, 1.5 * self.position_noise) if depth > 0 else 0.0

@@ -17,7 +17,7 @@ GENERAL_NOTES = (
     "These are simulations of the paper's setting (unit workspace, double-integrator probe, 100 Hz binary "
     "contact), not the Baxter robot. The paper gives no seeds, start positions or repetitions; we report the "
     "paper's start for the figures and medians over random starts for the numbers.",
-    "Our loop differs from the paper where the paper is silent (see the README, 'What the loop does'): the probe "
+    "Our loop differs from the paper where the paper is silent (see docs/design.md, 'What the loop does'): the probe "
     "cannot enter an object (partially elastic contact), a stopped step adds a contact sample just ahead of the "
     "probe, the estimated solid has its enclosed holes filled, the target density keeps the posterior on the "
     "reachable side and in a thin band inside the estimate, divides it by 1 + rho / 10 where rho counts the "
