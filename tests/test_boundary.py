@@ -178,7 +178,7 @@ def test_without_normals_the_estimate_stays_good(scene):
     normal: IoU close to the run with normals over several starts."""
     from ergoprobe.experiments.runs import random_start
 
-    base = ep.RunConfig(duration=12.0)
+    base = ep.RunConfig(duration=8.0)
     blind = base.replace(point=ep.worlds.PointConfig(normals=False))
     with_n, without = [], []
     for s in range(3):
