@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from ergoprobe.config import config_from_dict
-from ergoprobe.experiments.runs import RunSpec, execute, load_metrics, load_result, random_start
+from ergoprobe.experiments.runs import RunSpec, execute, load_metrics, load_result
 from ergoprobe.record import atomic_write_json
-from ergoprobe.world.scene import load_scene
+from ergoprobe.world.scene import load_scene, random_start
 
 SHAPES = ("square", "circle", "triangle", "diamond", "clover")
 DEFAULT_VARIANTS = {"default": {}, "paper-level": {"estimate_level": 0.5}}

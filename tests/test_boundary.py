@@ -176,7 +176,7 @@ def test_explorer_on_its_own_follows_simulate():
 def test_without_normals_the_estimate_stays_good(scene):
     """Blocked-motion samples along the attempted motion, when the world measures no
     normal: IoU close to the run with normals over several starts."""
-    from ergoprobe.experiments.runs import random_start
+    from ergoprobe.world.scene import random_start
 
     base = ep.RunConfig(duration=8.0)
     blind = base.replace(point=ep.worlds.PointConfig(normals=False))

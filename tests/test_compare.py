@@ -43,6 +43,12 @@ def test_trial_starts_are_random_free_and_stable():
         assert a == b
         np.testing.assert_array_equal(pa, pb)
     assert not np.array_equal(trial_starts(scene, seed=5, trials=1)[0][1], starts[0])
+    # one start sampler: trial i of seed s starts where reproduce's sweep seed s + i does
+    from ergoprobe.world.scene import random_start
+
+    assert [seed for seed, _ in s5] == [4, 5, 6, 7, 8]
+    np.testing.assert_array_equal(starts[2], random_start(scene, 6).start)
+    assert np.all(scene.sdf(starts) > 0.03)  # the default clearance from objects and walls
 
 
 def test_summary_counts_and_medians():

@@ -24,8 +24,9 @@ from ergoprobe.experiments.fig1b_eid import (
 )
 from ergoprobe.experiments.fig_geer_vs_esac import compare_config, drop_stale_trials
 from ergoprobe.experiments.fig_gp_svm import gp_svm_config, identity, reusable_summary
-from ergoprobe.experiments.runs import RunSpec, execute, is_finished, random_start
+from ergoprobe.experiments.runs import RunSpec, execute, is_finished
 from ergoprobe.record import RunResult
+from ergoprobe.world.scene import random_start
 from ergoprobe.world.shapes import Box
 
 

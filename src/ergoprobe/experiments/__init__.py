@@ -20,7 +20,8 @@ from ergoprobe import __version__
 from ergoprobe.errors import ConfigError
 from ergoprobe.experiments.config import ExperimentConfig
 from ergoprobe.experiments.report import load_results, write_report
-from ergoprobe.experiments.runs import RunSpec, execute, load_metrics, random_start, unique_specs
+from ergoprobe.experiments.runs import RunSpec, execute, load_metrics, unique_specs
+from ergoprobe.world.scene import random_start
 
 #: Experiment name -> module, in report order.
 EXPERIMENTS: dict[str, str] = {

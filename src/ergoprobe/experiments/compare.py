@@ -29,7 +29,7 @@ from ergoprobe.config import RunConfig
 from ergoprobe.errors import ConfigError
 from ergoprobe.record import atomic_write_bytes, atomic_write_json
 from ergoprobe.registry import CONTROLLERS
-from ergoprobe.world.scene import Scene, load_scene
+from ergoprobe.world.scene import Scene, load_scene, random_start
 
 #: the paper's criterion: every object detected within this many seconds
 DETECT_BY_S = 40.0
@@ -154,31 +154,17 @@ def trial_path(out: Path, controller: str, index: int) -> Path:
     return Path(out) / "trials" / controller / f"trial-{index:03d}.json"
 
 
-def trial_starts(scene: Scene, seed: int, trials: int, max_draws: int = 100_000) -> list[tuple[int, np.ndarray]]:
-    """Run seed and uniformly random start position of each trial.
-
-    Trial ``i`` draws from the ``i``-th child of ``SeedSequence(seed)``, so the first trials
-    do not change when more are asked for. A start inside an object (``phi <= 0``) is
-    rejected and drawn again.
+def trial_starts(scene: Scene, seed: int, trials: int) -> list[tuple[int, np.ndarray]]:
+    """Run seed and start position of each trial: trial ``i`` is run seed ``seed + i`` with
+    the start :func:`~ergoprobe.world.scene.random_start` draws for it (the starts of
+    ``reproduce``'s sweeps), so the first trials do not change when more are asked for.
 
     Returns
     -------
     list of (int, numpy.ndarray)
         ``(run_seed, start (n,))`` per trial.
     """
-    lo, hi = scene.bounds[:, 0], scene.bounds[:, 1]
-    out = []
-    for child in np.random.SeedSequence(seed).spawn(trials):
-        start_ss, run_ss = child.spawn(2)
-        rng = np.random.default_rng(start_ss)
-        for _ in range(max_draws):
-            p = lo + rng.random(scene.dim) * (hi - lo)
-            if scene.sdf(p[None])[0] > 0.0:
-                break
-        else:  # pragma: no cover - a scene is validated to have free space at its start
-            raise ConfigError(f"no start outside the objects in {max_draws} draws", source=scene.source)
-        out.append((int(run_ss.generate_state(1)[0]), p))
-    return out
+    return [(seed + i, random_start(scene, seed + i).start) for i in range(trials)]
 
 
 def _trial_key(scene: Scene, run: RunConfig, controller: str, seed: int) -> str:

@@ -25,9 +25,6 @@ from ergoprobe.config import RunConfig, config_from_dict
 from ergoprobe.record import RunResult, atomic_write_json
 from ergoprobe.world.scene import Scene, scene_from_dict
 
-#: Stream of the start-position generator, apart from the run's own ``default_rng(seed)``.
-_START_STREAM = 0x5354
-
 
 @dataclass(frozen=True, eq=False)
 class RunSpec:
@@ -76,37 +73,6 @@ def _plain(o: Any) -> Any:
     if isinstance(o, np.integer | np.floating | np.bool_):
         return o.item()
     raise TypeError(f"not JSON serialisable: {type(o)}")
-
-
-def random_start(scene: Scene, seed: int, margin: float = 0.03, max_tries: int = 10_000) -> Scene:
-    """The scene with a start drawn uniformly from the free workspace, from ``seed``.
-
-    Without sensor noise the seed changes only the (unused) sensor randomness, so a seed
-    sweep of the default scene would repeat one run; drawing the start from the seed makes
-    the seeds independent trials. The start is at least ``margin`` from every object and
-    wall; its generator is a separate stream from the run's own.
-
-    Parameters
-    ----------
-    scene
-        The world.
-    seed
-        Sweep seed, ``>= 0``.
-    margin
-        Clearance from objects and walls, workspace units.
-
-    Returns
-    -------
-    Scene
-        ``scene.with_start(start)``.
-    """
-    rng = np.random.default_rng([_START_STREAM, int(seed)])
-    lo, hi = scene.bounds[:, 0] + margin, scene.bounds[:, 1] - margin
-    for _ in range(max_tries):
-        p = rng.uniform(lo, hi)
-        if scene.sdf(p[None])[0] > margin:
-            return scene.with_start(p)
-    raise ValueError(f"no free start found in {scene.name} with margin {margin}")  # pragma: no cover
 
 
 def is_finished(spec: RunSpec, runs_dir: Path) -> bool:

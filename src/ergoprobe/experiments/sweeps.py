@@ -7,9 +7,9 @@ Depends on :mod:`ergoprobe.experiments.runs`.
 from __future__ import annotations
 
 from ergoprobe.experiments.config import ExperimentConfig
-from ergoprobe.experiments.runs import RunSpec, execute, load_result, random_start
+from ergoprobe.experiments.runs import RunSpec, execute, load_result
 from ergoprobe.record import PAPER_TIMES, RunResult, times_text  # noqa: F401  (the figures' times)
-from ergoprobe.world.scene import load_scene
+from ergoprobe.world.scene import load_scene, random_start
 
 #: Sensor flip probability of the noisy sweeps (3 % false positives and negatives).
 NOISE = 0.03

@@ -305,3 +305,39 @@ def load_scene(name_or_path: str | Path) -> Scene:
     raise ConfigError(
         f"unknown scene {key!r}; built-ins: {', '.join(BUILTIN_SCENES)}, or a path to a .yaml/.yml/.json file"
     )
+
+
+#: Stream of the start-position generator, apart from the run's own ``default_rng(seed)``.
+START_STREAM = 0x5354
+
+
+def random_start(scene: Scene, seed: int, margin: float = 0.03, max_tries: int = 10_000) -> Scene:
+    """The scene with a start drawn uniformly from the free workspace, from ``seed``.
+
+    Without sensor noise the seed changes only the (unused) sensor randomness, so a seed
+    sweep of the default scene would repeat one run; drawing the start from the seed makes
+    the seeds independent trials. The start is at least ``margin`` from every object and
+    wall; its generator is a separate stream from the run's own. ``reproduce``'s sweeps and
+    ``compare``'s trials both draw their starts here.
+
+    Parameters
+    ----------
+    scene
+        The world.
+    seed
+        Sweep seed, ``>= 0``.
+    margin
+        Clearance from objects and walls, workspace units.
+
+    Returns
+    -------
+    Scene
+        ``scene.with_start(start)``.
+    """
+    rng = np.random.default_rng([START_STREAM, int(seed)])
+    lo, hi = scene.bounds[:, 0] + margin, scene.bounds[:, 1] - margin
+    for _ in range(max_tries):
+        p = rng.uniform(lo, hi)
+        if scene.sdf(p[None])[0] > margin:
+            return scene.with_start(p)
+    raise ConfigError(f"no free start found with margin {margin} in {max_tries} draws", source=scene.source)
