@@ -15,10 +15,17 @@ from ergoprobe.testing import check_controller, check_world
 from ergoprobe.worlds import PointProbe, Reading
 
 
-def test_public_names():
+def test_public_names_and_the_replay_world_pass_check_world(tmp_path):
     from ergoprobe import Explorer, Reading, World  # noqa: F401
+    from ergoprobe.logs import load_log
+    from raylogs import ray_log_rows, write_ray_log
 
     assert isinstance(PointProbe(ep.load_scene("square"), ep.RunConfig()), World)
+    sc = ep.load_scene("square")
+    log = load_log(write_ray_log(tmp_path / "r.csv", ray_log_rows(sc.sdf, sc.bounds, 5, speed=1.0)))
+    world = ep.ReplayWorld(log)
+    assert isinstance(world, World)
+    check_world(world)
 
 
 @pytest.mark.parametrize(
@@ -52,7 +59,7 @@ class _Broken(PointProbe):
             p = r.points + np.random.default_rng().normal(0, 1e-3, r.points.shape)
             return Reading(r.t, r.x, p, r.labels, r.blocked, r.normal, r.info)
         if self.fault == "labels":
-            return Reading(r.t, r.x, r.points, r.labels.astype(np.int64), r.blocked, r.normal, r.info)
+            return Reading(r.t, r.x, r.points, r.labels.astype(float), r.blocked, r.normal, r.info)
         if self.fault == "clock":
             return Reading(0.0, r.x, r.points, r.labels, r.blocked, r.normal, r.info)
         return r
@@ -69,13 +76,14 @@ class _Broken(PointProbe):
     "fault, message",
     [
         ("unseeded", "same seed"),
-        ("labels", "int8"),
+        ("labels", "integers"),
         ("clock", "time did not advance"),
         ("nan", "did not raise ValueError"),
     ],
 )
 def test_check_world_catches_broken_worlds(fault, message):
-    with pytest.raises(AssertionError, match=message):
+    # a Reading refuses bad arrays itself (ValueError); the check names the other rules
+    with pytest.raises((AssertionError, ValueError), match=message):
         check_world(_Broken(fault), steps=60)
 
 
@@ -235,13 +243,71 @@ def test_a_controller_registered_outside_is_one_decorator_with_its_settings(tmp_
 
 
 def test_defaults_live_in_one_place():
-    """The waypoint baselines and the contact model take their limits from the run's config."""
-    cfg = ep.RunConfig()
+    """The baselines, eSAC and the contact model take their limits from the run's config."""
+    cfg = ep.RunConfig(dt=0.02, restitution=0.3, walls=False, esac=ep.ESACConfig(u_max=2.5, saturation="box"))
     for name in ("geer", "smc", "lawnmower", "random"):
         ctrl = ep.build(ep.load_scene("square"), cfg.replace(controller=name)).controller
-        assert ctrl.u_max == cfg.esac.u_max and ctrl.saturation == cfg.esac.saturation
-    world = ep.build(ep.load_scene("square"), cfg).world
-    assert world.contact.restitution == cfg.restitution
+        assert (ctrl.u_max, ctrl.saturation, ctrl.dt) == (2.5, "box", 0.02)
+    comp = ep.build(ep.load_scene("square"), cfg)
+    assert comp.controller.dt == 0.02 and comp.controller.N == 40
+    assert (comp.world.contact.restitution, comp.world.contact.walls) == (0.3, False)
+
+
+def test_components_are_templates_and_carry_their_config():
+    scene = ep.load_scene("circle")
+    comp = ep.build(scene, ep.RunConfig(duration=1.5))
+    a = ep.simulate(scene, components=comp, seed=2)
+    b = ep.simulate(scene, components=comp, seed=2)
+    assert len(a.arrays["t"]) == 150  # comp.config's duration, not the default
+    np.testing.assert_array_equal(a.arrays["est_P"], b.arrays["est_P"])
+    assert not comp.estimator.fitted_
+    with pytest.raises(ValueError, match="scene"):
+        ep.simulate(ep.load_scene("square"), components=comp)
+    with pytest.raises(ValueError, match="config"):
+        ep.simulate(scene, ep.RunConfig(duration=2.0), components=comp)
+
+
+def test_readings_are_validated_read_only_copies():
+    pts = np.array([[0.2, 0.3]])
+    r = Reading(0.5, np.zeros(4), pts, np.array([1], np.int8), np.array([True]), np.array([[0.0, 1.0]]))
+    pts[0, 0] = 0.9  # a driver reusing its buffer does not change the reading
+    assert r.points[0, 0] == 0.2 and not r.points.flags.writeable
+    assert r.without_info().points is r.points and r.without_info().info == {}
+    for bad, message in (
+        ({"labels": np.array([0.5])}, "integers"),
+        ({"blocked": np.array([1])}, "bool"),
+        ({"normal": np.array([[2.0, 0.0]])}, "unit length"),
+        ({"normal": np.array([[np.nan, 0.0]])}, "finite"),
+    ):
+        kw = {"t": 0.0, "x": np.zeros(4), "points": pts, "labels": np.array([1], np.int8), "blocked": np.array([1 > 0])}
+        kw.update(bad)
+        with pytest.raises(ValueError, match=message):
+            Reading(**kw)
+
+
+def test_without_normals_a_resting_probe_keeps_its_approach_direction():
+    """Blocked-motion samples of a noisy probe held at a surface lie along the direction it
+    came from, not along its position noise."""
+    rng = np.random.default_rng(0)
+    ex = ep.Explorer(np.array([[0.0, 1.0], [0.0, 1.0]]), ep.RunConfig(), controlled=False)
+    for i in range(45):  # moving along +x at 0.004 per reading, then resting at x = 0.5
+        p = np.array([min(0.38 + 0.004 * i, 0.5), 0.5]) + rng.normal(0, 0.001, 2)
+        stopped = 0.38 + 0.004 * i >= 0.5 - 1e-9
+        ex.observe(Reading(0.01 * i, np.r_[p, 0, 0], p[None], np.array([int(stopped)], np.int8), np.array([stopped])))
+    ex.update()
+    X, y = ex.training_set()
+    pts = np.array([q for q, lab in zip(X, y, strict=True) if lab == 1])
+    blocked = pts[::2]  # each stopped reading gives its blocked-motion sample first, then itself
+    offsets = blocked - pts[1::2]
+    np.testing.assert_allclose(offsets[:, 0], 0.01, atol=0.002)  # depth 0.01 along +x
+    assert np.all(np.abs(offsets[:, 1]) < 0.003)
+
+
+def test_extra_settings_tables_are_validated():
+    with pytest.raises(ConfigError, match=r"extra\.esac"):
+        ep.RunConfig(extra={"esac": ep.ESACConfig()})
+    with pytest.raises(ConfigError, match=r"extra\.nothing"):
+        ep.RunConfig(extra={"nothing": {}})
 
 
 def test_figures_and_captions_share_one_rule_for_snapshot_times():

@@ -43,11 +43,13 @@ def test_trial_starts_are_random_free_and_stable():
         assert a == b
         np.testing.assert_array_equal(pa, pb)
     assert not np.array_equal(trial_starts(scene, seed=5, trials=1)[0][1], starts[0])
-    # one start sampler: trial i of seed s starts where reproduce's sweep seed s + i does
+    # one start sampler: trial i of seed s is run seed 100000 s + i, started where reproduce
+    # starts that seed (seed 0: reproduce's sweeps); two comparison seeds share no trial
     from ergoprobe.world.scene import random_start
 
-    assert [seed for seed, _ in s5] == [4, 5, 6, 7, 8]
-    np.testing.assert_array_equal(starts[2], random_start(scene, 6).start)
+    assert [seed for seed, _ in s5] == [400_000 + i for i in range(5)]
+    np.testing.assert_array_equal(starts[2], random_start(scene, 400_002).start)
+    assert trial_starts(scene, seed=0, trials=2)[1][0] == 1
     assert np.all(scene.sdf(starts) > 0.03)  # the default clearance from objects and walls
 
 

@@ -59,6 +59,9 @@ def test_without_a_scene_the_bounds_come_from_the_data(short_log, tmp_path):
     assert main(["estimate", str(short_log), "--bounds", box, "--out", str(out)]) == 0
     with np.load(out / "result.npz") as z:
         np.testing.assert_array_equal(z["est_mask"], r.arrays["est_mask"])
+    # `ergoprobe plot` redraws an estimate folder's figure (there is no scene to draw)
+    (out / "summary.png").unlink()
+    assert main(["plot", str(out)]) == 0 and (out / "summary.png").stat().st_size > 10_000
 
 
 def test_npz_and_csv_logs_give_the_same_estimate(short_log, tmp_path):

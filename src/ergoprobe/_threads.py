@@ -17,5 +17,5 @@ def _controller() -> Any:
 
 
 def one_blas_thread() -> AbstractContextManager:
-    """Context manager limiting BLAS to one thread (about 3 microseconds to enter)."""
+    """Context manager limiting BLAS to one thread (cheap to enter, so it can wrap every update)."""
     return _controller().limit(limits=1, user_api="blas")

@@ -46,8 +46,6 @@ def _check_reading(r: Any, world: World, name: str, where: str, k: int | None = 
     n = world.dim
     if r.points.ndim != 2 or r.points.shape[1] != n or (k is not None and r.points.shape[0] != k):
         _fail("world", name, f"{where}: points has shape {r.points.shape}, expected ({k or 'k'}, {n})")
-    if r.labels.dtype != np.int8 or r.blocked.dtype != np.bool_:
-        _fail("world", name, f"{where}: labels must be int8 and blocked bool, got {r.labels.dtype}, {r.blocked.dtype}")
     if r.x.shape != (world.dynamics.n_x,):
         _fail("world", name, f"{where}: x has shape {r.x.shape}, expected ({world.dynamics.n_x},)")
     if not isinstance(r.info, Mapping):
@@ -72,8 +70,8 @@ def check_world(world: World, seed: int = 0, steps: int = 200, scale: float = 1.
     """Check that ``world`` keeps the :class:`~ergoprobe.worlds.base.World` contract.
 
     Rules: attributes (``bounds`` ``(dim, 2)``, ``dim``, ``n_u``, ``dt``, ``dynamics``);
-    every reading a :class:`Reading` with ``(k, dim)`` points, int8 labels, bool blocked flags
-    and the ``(n_x,)`` state, ``k`` constant; time increasing, by ``dt`` (median); measured points inside
+    every reading a :class:`Reading` (which validates its own arrays) with ``(k, dim)``
+    points and the ``(n_x,)`` state, ``k`` constant; time increasing, by ``dt`` (median); measured points inside
     the bounds (within 0.1 of the box, for odometry noise); the same seed and controls give
     the same readings; a non-finite or wrongly shaped control is a :class:`ValueError`; and an
     :class:`~ergoprobe.explorer.Explorer` acts the same whether or not it is handed ``info``.

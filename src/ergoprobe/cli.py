@@ -135,6 +135,11 @@ def _draw(run_dir: Path, animate: bool) -> list[Path]:
 
     res = RunResult.load(run_dir)
     out = []
+    if "log" in res.config:  # written by `ergoprobe estimate`
+        from ergoprobe.plot.replay import plot_replay
+
+        plot_replay(res, run_dir / "summary.png")
+        return [run_dir / "summary.png"]
     if res.config["scene"]["dim"] == 2:
         from ergoprobe.plot.summary import plot_summary
 

@@ -76,7 +76,7 @@ class RunConfig:
         stopped, see :func:`ergoprobe.estimate.base.contact_level`); a number in ``(0, 1)``,
         where ``0.5`` is the paper's ``{P(y=1|x) >= 0.5}``; or ``"auto"`` (default):
         ``"contacts"`` for the grid SVM (``svm``), 0.5 for the others (see
-        :func:`ergoprobe.sim.level_mode`).
+        :func:`ergoprobe.explorer.level_mode`).
     snapshot_every
         Seconds between saved estimate snapshots.
     threads
@@ -165,6 +165,18 @@ class RunConfig:
             reg.get(name)  # an unknown name is a ConfigError listing the registered ones
         if self.dt > self.esac.T:
             raise ConfigError(f"must be at most esac.T = {self.esac.T}, got {self.dt}", key="dt")
+        self._check_extra()
+
+    def _check_extra(self) -> None:
+        """``extra`` holds only tables of registered components, each its settings dataclass."""
+        if not isinstance(self.extra, Mapping):
+            raise ConfigError(f"must be a mapping of settings tables, got {self.extra!r}", key="extra")
+        tables = _tables() if self.extra else {}
+        for key, val in self.extra.items():
+            if key in _FIELDS or key not in tables:
+                raise ConfigError("not a table of a component registered outside ergoprobe", key=f"extra.{key}")
+            if not isinstance(val, tables[key]):
+                raise ConfigError(f"must be a {tables[key].__name__}, got {val!r}", key=f"extra.{key}")
 
     def settings(self, key: str) -> Any:
         """The settings sub-table ``key``: a field of this class, a table in :attr:`extra`, or
@@ -193,11 +205,6 @@ class RunConfig:
         """
         depth = self.blocked_depth_3d if dim == 3 else self.blocked_depth
         return max(depth, 1.5 * self.position_noise) if depth > 0 else 0.0
-
-    @property
-    def estimator_every(self) -> int:
-        """Control periods between estimator updates."""
-        return max(1, int(round(1.0 / (self.estimator_rate * self.dt))))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain mapping (JSON-ready) that :func:`config_from_dict` reads back: the tables of

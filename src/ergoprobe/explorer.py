@@ -133,7 +133,9 @@ class Explorer:
         self.estimator = estimator or ESTIMATORS.get(config.estimator).factory(self.bounds, config)
         self.controller = controller
         if controller is None and controlled:
-            self.controller = CONTROLLERS.get(config.controller).factory(self.dynamics, self.basis, config)
+            # the controller samples at the readings' period
+            ctrl_cfg = config if self.dt == config.dt else config.replace(dt=self.dt)
+            self.controller = CONTROLLERS.get(config.controller).factory(self.dynamics, self.basis, ctrl_cfg)
         if self.controller is not None:
             self.controller.reset(np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0]))
         self._init_state()
@@ -166,6 +168,7 @@ class Explorer:
         self._last_u: Vector | None = None
         self._prev_x: Vector | None = None
         self._motion: Vector | None = None
+        self._anchor: Vector | None = None
 
     # -- observing -------------------------------------------------------------------------
     def observe(self, reading: Reading) -> None:
@@ -185,14 +188,18 @@ class Explorer:
 
     def _track_motion(self, reading: Reading) -> None:
         """The attempted displacement of the body: the planned step under the last control
-        when this explorer acts, else the last measured displacement that was not zero."""
+        when this explorer acts; else (a replayed log) the measured motion since the body
+        was last a blocked-motion depth away, so that a probe resting on a surface keeps the
+        direction it arrived from rather than that of its position noise."""
         n, x = self.dim, reading.x
         if self._prev_x is not None and self._last_u is not None:
             self._motion = self.dynamics.step(self._prev_x, self._last_u, self.dt)[:n] - self._prev_x[:n]
-        elif self._prev_x is not None:
-            d = x[:n] - self._prev_x[:n]
-            if np.any(d != 0.0):
-                self._motion = d
+        elif self._anchor is None:
+            self._anchor = np.array(x[:n], dtype=float)
+        else:
+            d = x[:n] - self._anchor
+            if float(np.linalg.norm(d)) >= max(self.blocked_depth, 1e-12):
+                self._motion, self._anchor = d, np.array(x[:n], dtype=float)
         self._prev_x = np.array(x, dtype=float)
 
     def _take_point(self, reading: Reading, i: int) -> None:

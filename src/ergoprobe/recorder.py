@@ -146,13 +146,23 @@ class Recorder:
         return result
 
 
+def _duration(t: np.ndarray) -> float:
+    """Seconds covered by ticks at times ``t`` ``(T,)``: ``T dt`` at a regular period ``dt``,
+    else the span plus the median period (an irregular log)."""
+    if len(t) < 2:
+        return 0.0
+    dt = np.diff(t)
+    med = float(np.median(dt))
+    return float(len(t) * med) if np.allclose(dt, med, rtol=1e-9, atol=0.0) else float(t[-1] - t[0] + med)
+
+
 def _common_metrics(a: dict[str, np.ndarray], wall_s: float) -> dict[str, Any]:
     """The metrics that need no ground truth."""
     t = a["t"]
     return {
         "n_samples": int(np.count_nonzero(a["y"] >= 0)),
         "n_contacts": int(np.count_nonzero(a["y"] == 1)),
-        "sim_time_s": float(len(t) * (t[1] - t[0])) if len(t) > 1 else 0.0,
+        "sim_time_s": _duration(t),
         "wall_time_s": wall_s,
         "estimator_update_ms_median": float(np.median(a["est_ms"])) if len(a["est_ms"]) else 0.0,
     }

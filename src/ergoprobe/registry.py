@@ -105,7 +105,13 @@ class Registry:
     def tables(self) -> dict[str, type]:
         """Sub-table name -> settings dataclass of every registered component that has one."""
         self._load()
-        return {e.key: e.settings for e in self._entries.values() if e.key is not None and e.settings is not None}
+        out: dict[str, type] = {}
+        for e in self._entries.values():
+            if e.key is None or e.settings is None:
+                continue
+            if out.setdefault(e.key, e.settings) is not e.settings:
+                raise ValueError(f"{self.kind} {e.name!r}: table {e.key!r} already holds {out[e.key].__name__}")
+        return out
 
 
 CONTROLLERS = Registry("controller", ("ergoprobe.control",), "(dynamics, basis, config: RunConfig) -> Controller")

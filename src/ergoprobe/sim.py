@@ -8,12 +8,14 @@ seed on a separate stream. Nothing here imports matplotlib.
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from threadpoolctl import threadpool_limits
 
+from ergoprobe._types import Array
 from ergoprobe.basis import FourierBasis
 from ergoprobe.config import RunConfig
 from ergoprobe.control.base import Controller
@@ -27,7 +29,7 @@ from ergoprobe.registry import CONTROLLERS, ESTIMATORS, WORLDS
 from ergoprobe.world.scene import Scene
 from ergoprobe.worlds.base import World
 
-__all__ = ["Components", "build", "compute_metrics", "level_mode", "run_loop", "simulate"]
+__all__ = ["Components", "build", "compute_metrics", "level_mode", "run_loop", "simulate", "simulate_full"]
 
 
 @dataclass
@@ -45,13 +47,14 @@ class Components:
     controller: Controller
 
     def explorer(self, seed: int) -> Explorer:
-        """An Explorer over these pieces, its controller seeded from ``seed``."""
+        """An Explorer over copies of these pieces (they stay templates: the same components
+        give the same run for the same seed), its controller seeded from ``seed``."""
         return Explorer(
             self.world.bounds,
             self.config,
             dynamics=self.dynamics,
-            estimator=self.estimator,
-            controller=self.controller,
+            estimator=copy.deepcopy(self.estimator),
+            controller=copy.deepcopy(self.controller),
             basis=self.basis,
             grid=self.target_grid,
             dt=self.world.dt,
@@ -59,7 +62,7 @@ class Components:
         )
 
 
-def eval_grid_for(bounds, config: RunConfig) -> Grid:
+def eval_grid_for(bounds: Array, config: RunConfig) -> Grid:
     """The evaluation grid of a workspace ``bounds`` ``(n, 2)``."""
     return Grid.regular(bounds, config.eval_cells_3d if bounds.shape[0] == 3 else config.eval_cells)
 
@@ -70,7 +73,9 @@ def build(scene: Scene, config: RunConfig | None = None) -> Components:
     world = WORLDS.get(config.world).factory(scene, config)
     basis, tg = grids_for(world.bounds, config)
     est = ESTIMATORS.get(config.estimator).factory(world.bounds, config)
-    ctrl = CONTROLLERS.get(config.controller).factory(world.dynamics, basis, config)
+    # the controller samples at the world's period (a world may run at its own rate)
+    ctrl_cfg = config if world.dt == config.dt else config.replace(dt=world.dt)
+    ctrl = CONTROLLERS.get(config.controller).factory(world.dynamics, basis, ctrl_cfg)
     return Components(scene, config, world, world.dynamics, basis, tg, eval_grid_for(world.bounds, config), est, ctrl)
 
 
@@ -81,14 +86,31 @@ def simulate(
     components: Components | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> RunResult:
-    """Run the closed loop once.
+    """Run the closed loop once (see :func:`simulate_full` for the parameters).
+
+    Returns
+    -------
+    RunResult
+        Arrays, resolved configuration and metrics; the same seed gives the same arrays.
+    """
+    return simulate_full(scene, config, seed, components, progress)[0]
+
+
+def simulate_full(
+    scene: Scene,
+    config: RunConfig | None = None,
+    seed: int = 0,
+    components: Components | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[RunResult, Explorer]:
+    """Run the closed loop once; the result and the Explorer in its final state.
 
     Parameters
     ----------
     scene
         The world's objects, bounds and start (the truth the Recorder scores against).
     config
-        Run parameters; defaults if ``None``.
+        Run parameters; ``components.config`` when components are given, else defaults if ``None``.
     seed
         Seed of the run: the same seed gives the same arrays, bit for bit.
     components
@@ -100,7 +122,15 @@ def simulate(
     -------
     RunResult
         Arrays, resolved configuration and metrics.
+    Explorer
+        The algorithm after the last tick (its estimator fitted on every sample it received).
     """
+    if components is not None:
+        if config is not None and config is not components.config and config != components.config:
+            raise ValueError("simulate: config differs from components.config (pass one of them)")
+        if components.scene is not scene:
+            raise ValueError("simulate: scene is not components.scene (the world and the scoring would differ)")
+        config = components.config
     config = config or RunConfig()
     comp = components or build(scene, config)
     explorer = comp.explorer(seed)
@@ -111,7 +141,7 @@ def simulate(
     with threadpool_limits(limits=config.threads, user_api="blas"):
         wall = run_loop(comp.world, explorer, recorder, seed, config.steps, progress)
     run_cfg = {"seed": seed, "scene": scene.to_dict(), "run": config.to_dict()}
-    return recorder.finish(run_cfg, wall)
+    return recorder.finish(run_cfg, wall), explorer
 
 
 def run_loop(
@@ -127,7 +157,7 @@ def run_loop(
     reading = world.reset(seed)
     for k in range(steps):
         t_step = time.perf_counter()
-        explorer.observe(reading)
+        explorer.observe(reading.without_info())  # the algorithm sees what a robot can measure
         recorder.observe(k, reading)
         t_c = time.perf_counter()
         u = explorer.act()

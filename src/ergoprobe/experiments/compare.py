@@ -1,7 +1,7 @@
 """The paper's gEER-vs-eSAC comparison (Fig. e_greedy_esac), for any scene and controllers.
 
-Trials start from uniformly random positions outside every object, drawn from the seed; the
-same starts (and run seeds) for every controller. Each finished (controller, trial) is
+Trial ``i`` is run seed ``SEED_STRIDE seed + i`` from the start ``reproduce`` draws for that
+run seed; the same starts (and run seeds) for every controller. Each finished (controller, trial) is
 written atomically to ``DIR/trials/<controller>/trial-NNN.json`` (with its figure data in a
 ``.npz`` beside it) and skipped when the comparison runs again on the same ``DIR``; then
 ``trials.csv``, ``summary.json`` and ``fig_geer_vs_esac.png`` are written from all finished
@@ -154,17 +154,23 @@ def trial_path(out: Path, controller: str, index: int) -> Path:
     return Path(out) / "trials" / controller / f"trial-{index:03d}.json"
 
 
+#: Run seeds of two comparison seeds lie this far apart, so that they share no trial.
+SEED_STRIDE = 100_000
+
+
 def trial_starts(scene: Scene, seed: int, trials: int) -> list[tuple[int, np.ndarray]]:
-    """Run seed and start position of each trial: trial ``i`` is run seed ``seed + i`` with
-    the start :func:`~ergoprobe.world.scene.random_start` draws for it (the starts of
-    ``reproduce``'s sweeps), so the first trials do not change when more are asked for.
+    """Run seed and start position of each trial: trial ``i`` is run seed
+    ``SEED_STRIDE seed + i`` with the start :func:`~ergoprobe.world.scene.random_start` draws
+    for it (at seed 0 the starts of ``reproduce``'s sweeps), so the first trials do not
+    change when more are asked for, and another ``--seed`` gives other trials.
 
     Returns
     -------
     list of (int, numpy.ndarray)
         ``(run_seed, start (n,))`` per trial.
     """
-    return [(seed + i, random_start(scene, seed + i).start) for i in range(trials)]
+    seeds = [SEED_STRIDE * seed + i for i in range(trials)]
+    return [(s, random_start(scene, s).start) for s in seeds]
 
 
 def _trial_key(scene: Scene, run: RunConfig, controller: str, seed: int) -> str:

@@ -66,15 +66,15 @@ class GPSVMConfig:
 
 def run_one(scene_name: str, estimator: str, config: GPSVMConfig) -> RunResult:
     """One closed-loop run; ``arrays["target_final"]`` is the final target density on the target grid."""
-    from ergoprobe.sim import build, simulate
+    from ergoprobe.sim import build, simulate_full
     from ergoprobe.world.scene import load_scene
 
     scene = load_scene(scene_name)
     duration = config.quick_duration if config.quick else config.duration
     cfg = dataclasses.replace(config.run, estimator=estimator, duration=duration)
     comp = build(scene, cfg)
-    result = simulate(scene, cfg, seed=config.seed, components=comp)
-    est, tg = comp.estimator, comp.target_grid
+    result, explorer = simulate_full(scene, cfg, seed=config.seed, components=comp)
+    est, tg = explorer.estimator, comp.target_grid
     if est.fitted_:
         P = est.grid_proba(tg)
         level = float(result.arrays["snap_level"][-1])  # the run's last level on this grid

@@ -8,6 +8,7 @@ a tactile array, a replay of a recorded log, a real robot's driver. Depends on n
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
@@ -41,6 +42,8 @@ class Reading:
     normal : numpy.ndarray or None
         ``(k, n)`` outward unit surface normals where the world can measure one (e.g. from a
         force or torque residual; rows of zeros where it has none), or ``None``.
+
+    The arrays are validated and stored as read-only copies.
     info : Mapping
         Ground truth for the evaluator (true state, true contact, the object hit). The
         algorithm never reads it.
@@ -55,19 +58,27 @@ class Reading:
     info: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        k, n = np.shape(self.points) if np.ndim(self.points) == 2 else (-1, -1)
-        if k < 1:
-            raise ValueError(f"Reading.points must be (k, n) with k >= 1, got shape {np.shape(self.points)}")
-        if np.shape(self.labels) != (k,) or np.shape(self.blocked) != (k,):
-            raise ValueError(
-                f"Reading.labels and .blocked must be ({k},), got {np.shape(self.labels)} and {np.shape(self.blocked)}"
-            )
-        if self.normal is not None and np.shape(self.normal) != (k, n):
-            raise ValueError(f"Reading.normal must be ({k}, {n}) or None, got {np.shape(self.normal)}")
-        if not (np.isfinite(self.t) and np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.points))):
+        x = _frozen(self.x, float)
+        points = _frozen(self.points, float)
+        if points.ndim != 2 or points.shape[0] < 1:
+            raise ValueError(f"Reading.points must be (k, n) with k >= 1, got shape {points.shape}")
+        k, n = points.shape
+        labels, blocked = np.asarray(self.labels), np.asarray(self.blocked)
+        if labels.shape != (k,) or blocked.shape != (k,):
+            raise ValueError(f"Reading.labels and .blocked must be ({k},), got {labels.shape} and {blocked.shape}")
+        if labels.dtype.kind not in "iu" or not np.all((labels >= NO_READING) & (labels <= 1)):
+            raise ValueError(f"Reading.labels must be integers in {{-1, 0, 1}}, got {labels}")
+        if blocked.dtype != np.bool_:
+            raise ValueError(f"Reading.blocked must be bool, got {blocked.dtype}")
+        if not (np.isfinite(self.t) and np.all(np.isfinite(x)) and np.all(np.isfinite(points))):
             raise ValueError(f"Reading at t={self.t} holds a non-finite time, state or position")
-        if not np.all((self.labels >= NO_READING) & (self.labels <= 1)):
-            raise ValueError(f"Reading.labels must be in {{-1, 0, 1}}, got {self.labels}")
+        object.__setattr__(self, "t", float(self.t))
+        object.__setattr__(self, "x", x)
+        object.__setattr__(self, "points", points)
+        object.__setattr__(self, "labels", _frozen(labels, np.int8))
+        object.__setattr__(self, "blocked", _frozen(blocked, np.bool_))
+        if self.normal is not None:
+            object.__setattr__(self, "normal", _check_normal(self.normal, k, n))
 
     @property
     def k(self) -> int:
@@ -76,7 +87,27 @@ class Reading:
 
     def without_info(self) -> Reading:
         """The same reading with the ground truth removed (what the algorithm may see)."""
-        return Reading(self.t, self.x, self.points, self.labels, self.blocked, self.normal, {})
+        out = copy.copy(self)  # the arrays are read only: sharing them is safe
+        object.__setattr__(out, "info", {})
+        return out
+
+
+def _frozen(a: Any, dtype: type) -> np.ndarray:
+    """A read-only copy of ``a`` as ``dtype`` (a driver may reuse its buffers)."""
+    out = np.array(a, dtype=dtype)
+    out.setflags(write=False)
+    return out
+
+
+def _check_normal(normal: Any, k: int, n: int) -> np.ndarray:
+    """``(k, n)`` rows of unit length or zero (no normal at that point), read only."""
+    nrm = _frozen(normal, float)
+    if nrm.shape != (k, n) or not np.all(np.isfinite(nrm)):
+        raise ValueError(f"Reading.normal must be finite ({k}, {n}) or None, got shape {nrm.shape}")
+    length = np.linalg.norm(nrm, axis=1)
+    if not np.all((length == 0.0) | (np.abs(length - 1.0) <= 1e-6)):
+        raise ValueError(f"Reading.normal rows must have unit length (or be zero), got lengths {length}")
+    return nrm
 
 
 @runtime_checkable
