@@ -1,6 +1,5 @@
 """Controllers behind one interface: ``reset(rng)`` and ``act(obs) -> u``."""
 
-from ergoprobe.control import baselines  # noqa: F401  (registers the baselines)
 from ergoprobe.control.base import Controller, Observation
 from ergoprobe.control.coverage import Lawnmower, RandomWaypoints
 from ergoprobe.control.esac import ESAC, ESACConfig

@@ -7,11 +7,19 @@ Depends on :mod:`ergoprobe.control.tracking`.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ergoprobe._types import Array, Points, Vector
+from ergoprobe.basis import FourierBasis
 from ergoprobe.control.base import Observation
-from ergoprobe.control.tracking import WaypointController
+from ergoprobe.control.tracking import BaselineConfig, WaypointController, actuator_limits
+from ergoprobe.dynamics import ControlAffine
+from ergoprobe.registry import register_controller
+
+if TYPE_CHECKING:
+    from ergoprobe.config import RunConfig
 
 
 def boustrophedon(box: Array, spacing: float) -> Points:
@@ -87,3 +95,15 @@ class RandomWaypoints(WaypointController):
         p = obs.x[: self.n]
         goal = self.box[:, 0] + self.rng.random(self.n) * (self.box[:, 1] - self.box[:, 0])
         return goal, self.travel_timeout(p, goal)
+
+
+@register_controller("lawnmower", settings=BaselineConfig, key="baselines")
+def make_lawnmower(dynamics: ControlAffine, basis: FourierBasis, config: RunConfig) -> Lawnmower:
+    """A boustrophedon sweep of the workspace."""
+    return Lawnmower(dynamics, basis.bounds, config.settings("baselines"), **actuator_limits(config))
+
+
+@register_controller("random", settings=BaselineConfig, key="baselines")
+def make_random(dynamics: ControlAffine, basis: FourierBasis, config: RunConfig) -> RandomWaypoints:
+    """Uniformly random waypoints."""
+    return RandomWaypoints(dynamics, basis.bounds, config.settings("baselines"), **actuator_limits(config))

@@ -13,11 +13,19 @@ the first, a uniformly random one, is taken. Depends on :mod:`ergoprobe.control.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ergoprobe._types import Array, Points, Vector
+from ergoprobe.basis import FourierBasis
 from ergoprobe.control.base import Observation
-from ergoprobe.control.tracking import WaypointController
+from ergoprobe.control.tracking import BaselineConfig, WaypointController, actuator_limits
+from ergoprobe.dynamics import ControlAffine
+from ergoprobe.registry import register_controller
+
+if TYPE_CHECKING:
+    from ergoprobe.config import RunConfig
 
 
 def binary_entropy(P: Array) -> Array:
@@ -76,3 +84,9 @@ class GEER(WaypointController):
         self.candidates_, self.scores_ = cand, scores
         # greedy: the best candidate (ties: the first, which is a uniformly random one)
         return cand[int(np.argmax(scores))], c.geer_timeout
+
+
+@register_controller("geer", settings=BaselineConfig, key="baselines")
+def make_geer(dynamics: ControlAffine, basis: FourierBasis, config: RunConfig) -> GEER:
+    """The paper's greedy expected entropy reduction baseline."""
+    return GEER(dynamics, basis.bounds, config.settings("baselines"), **actuator_limits(config))

@@ -13,15 +13,21 @@ keeps the probe inside. Depends on :mod:`ergoprobe.basis` and :mod:`ergoprobe.er
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ergoprobe._types import Coeffs, Vector
 from ergoprobe.basis import FourierBasis
 from ergoprobe.control.base import Observation
-from ergoprobe.control.tracking import BaselineConfig, guard
+from ergoprobe.control.tracking import BaselineConfig, actuator_limits, guard
 from ergoprobe.dynamics import ControlAffine
 from ergoprobe.ergodic import ErgodicMemory
 from ergoprobe.errors import ConfigError
+from ergoprobe.registry import register_controller
+
+if TYPE_CHECKING:
+    from ergoprobe.config import RunConfig
 
 
 def smc_S_k(memory: ErgodicMemory, phi_k: Coeffs) -> Coeffs:
@@ -89,3 +95,9 @@ class SMC:
         scale = float(np.abs(w).max()) if self.saturation == "box" else float(np.linalg.norm(w))
         u = -self.u_max * w / scale if scale > 0 else np.zeros(self.n)
         return guard(obs.x, u, self.basis.bounds, self.config.margin, self.dt, self.u_max, self.saturation)
+
+
+@register_controller("smc", settings=BaselineConfig, key="baselines")
+def make_smc(dynamics: ControlAffine, basis: FourierBasis, config: RunConfig) -> SMC:
+    """Spectral multiscale coverage on the same basis and target."""
+    return SMC(dynamics, basis, config.settings("baselines"), **actuator_limits(config))

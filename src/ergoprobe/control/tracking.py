@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from ergoprobe.control.esac import saturate
 from ergoprobe.dynamics import ControlAffine
 from ergoprobe.errors import ConfigError
 from ergoprobe.grid import as_bounds
+
+if TYPE_CHECKING:
+    from ergoprobe.config import RunConfig
 
 
 @dataclass(frozen=True)
@@ -256,3 +260,10 @@ class WaypointController(ABC):
             self.n_goals_ += 1
         u = track(obs.x, self.goal_, self.n, self.config, self.u_max, self.saturation)
         return guard(obs.x, u, self.bounds, self.config.margin, self.dt, self.u_max, self.saturation)
+
+
+def actuator_limits(config: RunConfig) -> dict[str, Any]:
+    """The keyword arguments every baseline takes from a run configuration: eSAC's actuator
+    limits (``esac.u_max``, ``esac.saturation``) and the control period ``dt``."""
+    e = config.settings("esac")
+    return {"u_max": e.u_max, "saturation": e.saturation, "dt": config.dt}
