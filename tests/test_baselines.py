@@ -271,5 +271,5 @@ def test_baselines_are_registered_and_configurable():
         config_from_dict({"baselines": {"colour": 1}})
     with pytest.raises(ConfigError, match=r"baselines\.geer_criterion"):
         config_from_dict({"baselines": {"geer_criterion": "greedy"}})
-    with pytest.raises(ConfigError, match="allowed: esac, geer, smc, lawnmower, random"):
+    with pytest.raises(ConfigError, match="allowed: esac, lawnmower, random, geer, smc"):
         ep.RunConfig(controller="pid")
