@@ -290,22 +290,12 @@ class FastSVM:
         """
         P = self.P_
         Pt = [p.T for p in P]
-        P2 = [p * p for p in P]
+        PT2 = [(p * p).T for p in P]
         eps = 1e-6  # keeps the intercept's direction positive definite
         V, b = self.V_, self.intercept_
-
-        def objective(V_: np.ndarray, b_: float, f_: GridValues) -> float:
-            return 0.5 * (
-                float(np.vdot(V_, V_))
-                + eps * b_ * b_
-                + float(np.vdot(c1, np.square(np.maximum(0.0, 1.0 - f_))))
-                + float(np.vdot(c0, np.square(np.maximum(0.0, 1.0 + f_))))
-            )
-
         f = mode_products(V, P) + b
-        obj = objective(V, b, f)
+        obj = self._objective(V, b, f, c0, c1, eps)
         cg_total = 0
-        PT2 = [p.T for p in P2]
         g_first = None
         step = 0
         while step < max_newton:
@@ -319,49 +309,98 @@ class FastSVM:
             gV, gb = V + mode_products(G, Pt), eps * b + float(G.sum())
             M_V = 1.0 + mode_products(D, PT2)
             M_b = eps + float(D.sum())
-
-            def hess(V_: np.ndarray, b_: float, D: GridValues = D) -> tuple[np.ndarray, float]:
-                r = D * (mode_products(V_, P) + b_)
-                return V_ + mode_products(r, Pt), eps * b_ + float(r.sum())
-
-            dV, db = np.zeros_like(V), 0.0
-            rV, rb = -gV, -gb
-            zV, zb = rV / M_V, rb / M_b
-            pV, pb = zV.copy(), zb
-            rz = float(np.vdot(rV, zV)) + rb * zb
             gnorm = np.sqrt(float(np.vdot(gV, gV)) + gb * gb)
             g_first = gnorm if g_first is None else g_first
             if gnorm <= 1e-7 * g_first or gnorm <= 1e-12:
                 break
-            stop = tol * gnorm
-            for _ in range(max_cg):
-                qV, qb = hess(pV, pb)
-                alpha = rz / (float(np.vdot(pV, qV)) + pb * qb)
-                dV += alpha * pV
-                db += alpha * pb
-                rV -= alpha * qV
-                rb -= alpha * qb
-                cg_total += 1
-                if np.sqrt(float(np.vdot(rV, rV)) + rb * rb) <= stop:
-                    break
-                zV, zb = rV / M_V, rb / M_b
-                rz_new = float(np.vdot(rV, zV)) + rb * zb
-                pV = zV + (rz_new / rz) * pV
-                pb = zb + (rz_new / rz) * pb
-                rz = rz_new
+            dV, db, n_cg = self._pcg((D, P, Pt, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm)
+            cg_total += n_cg
             # backtracking on the exact (piecewise quadratic, convex) objective; f is affine in t
             df = mode_products(dV, P) + db
-            t = 1.0
-            new = objective(V + dV, b + db, f + df)
-            while new > obj and t > 1e-6:
-                t *= 0.5
-                new = objective(V + t * dV, b + t * db, f + t * df)
+            t, new = self._backtrack((V, b, f), (dV, db, df), obj, c0, c1, eps)
             if new > obj:
                 break
             V, b, f, obj = V + t * dV, b + t * db, f + t * df, new
         self.f_train_ = f
         self.V_, self.intercept_ = V, float(b)
         return step, cg_total
+
+    @staticmethod
+    def _objective(V: np.ndarray, b: float, f: GridValues, c0: GridValues, c1: GridValues, eps: float) -> float:
+        """The primal objective minimised by :meth:`_newton` at ``V, b`` with decision values ``f``."""
+        return 0.5 * (
+            float(np.vdot(V, V))
+            + eps * b * b
+            + float(np.vdot(c1, np.square(np.maximum(0.0, 1.0 - f))))
+            + float(np.vdot(c0, np.square(np.maximum(0.0, 1.0 + f))))
+        )
+
+    @staticmethod
+    def _hess_product(
+        system: tuple[GridValues, list[Array], list[Array], float], V: np.ndarray, b: float
+    ) -> tuple[np.ndarray, float]:
+        """The Newton matrix ``I + Phi^T D Phi`` (``system = (D, P, P^T, eps)``) applied to ``[V, b]``."""
+        D, P, Pt, eps = system
+        r = D * (mode_products(V, P) + b)
+        return V + mode_products(r, Pt), eps * b + float(r.sum())
+
+    @staticmethod
+    def _pcg(
+        system: tuple[GridValues, list[Array], list[Array], float],
+        gV: np.ndarray,
+        gb: float,
+        precond: tuple[np.ndarray, float],
+        max_cg: int,
+        stop: float,
+    ) -> tuple[np.ndarray, float, int]:
+        """Jacobi-preconditioned CG for the Newton step ``[dV, db]`` from ``(I + Phi^T D Phi) d = -[gV, gb]``.
+
+        ``precond = (M_V, M_b)`` the Hessian's diagonal; at most ``max_cg`` steps or until the
+        residual norm falls to ``stop``. Returns ``dV, db`` and the CG steps taken.
+        """
+        M_V, M_b = precond
+        dV, db = np.zeros_like(gV), 0.0
+        rV, rb = -gV, -gb
+        zV, zb = rV / M_V, rb / M_b
+        pV, pb = zV.copy(), zb
+        rz = float(np.vdot(rV, zV)) + rb * zb
+        steps = 0
+        for _ in range(max_cg):
+            qV, qb = FastSVM._hess_product(system, pV, pb)
+            alpha = rz / (float(np.vdot(pV, qV)) + pb * qb)
+            dV += alpha * pV
+            db += alpha * pb
+            rV -= alpha * qV
+            rb -= alpha * qb
+            steps += 1
+            if np.sqrt(float(np.vdot(rV, rV)) + rb * rb) <= stop:
+                break
+            zV, zb = rV / M_V, rb / M_b
+            rz_new = float(np.vdot(rV, zV)) + rb * zb
+            pV = zV + (rz_new / rz) * pV
+            pb = zb + (rz_new / rz) * pb
+            rz = rz_new
+        return dV, db, steps
+
+    @staticmethod
+    def _backtrack(
+        at: tuple[np.ndarray, float, GridValues],
+        step: tuple[np.ndarray, float, GridValues],
+        obj: float,
+        c0: GridValues,
+        c1: GridValues,
+        eps: float,
+    ) -> tuple[float, float]:
+        """Halve the step ``(dV, db, df)`` from ``(V, b, f)`` until the objective drops below ``obj``
+        (or ``t`` reaches ``1e-6``). Returns ``t`` and the objective there."""
+        V, b, f = at
+        dV, db, df = step
+        t = 1.0
+        new = FastSVM._objective(V + dV, b + db, f + df, c0, c1, eps)
+        while new > obj and t > 1e-6:
+            t *= 0.5
+            new = FastSVM._objective(V + t * dV, b + t * db, f + t * df, c0, c1, eps)
+        return t, new
 
     # -- evaluation ------------------------------------------------------------------------------
     def _extension(self, grid: Grid) -> list[Array]:
