@@ -321,3 +321,32 @@ def test_figures_and_captions_share_one_rule_for_snapshot_times():
         assert ts[-1] == dur and len(times_text(dur).replace(" and ", ", ").split(",")) == len(ts)
     assert snapshot_times(30.0, (4.5, 5.0, 5.5, 6.0), end=False) == [4.5, 5.0, 5.5, 6.0]
     assert snapshot_times(3.0, (4.5, 5.0), end=False) == [3.0]
+
+
+def test_a_world_with_several_sensing_points_is_recorded_whole():
+    """A two-taxel probe (a second point 0.02 behind the first): the Explorer takes both
+    points, the Recorder keeps both and counts every reading."""
+
+    class TwoTaxels(PointProbe):
+        def _measure(self):
+            r = super()._measure()
+            back = r.points + np.array([[-0.02, 0.0]])
+            back_label = np.array([int(self.scene.sdf(back)[0] <= 0)], np.int8)
+            return Reading(
+                r.t,
+                r.x,
+                np.vstack([r.points, back]),
+                np.r_[r.labels, back_label],
+                np.r_[r.blocked, False],
+                None,
+                r.info,
+            )
+
+    scene, cfg = ep.load_scene("square"), ep.RunConfig(duration=2.0)
+    comp = ep.build(scene, cfg)
+    comp.world = TwoTaxels(scene, cfg)
+    r = ep.simulate(scene, cfg, seed=0, components=comp)
+    assert r.arrays["points_all"].shape == (200, 2, 2) and r.arrays["labels_all"].shape == (200, 2)
+    np.testing.assert_allclose(r.arrays["points_all"][:, 1, 0], r.arrays["sample_pos"][:, 0] - 0.02)
+    assert r.metrics["n_samples"] == 400
+    assert len(r.arrays["train_y"]) > 200  # the second taxel's free readings are samples too

@@ -98,7 +98,9 @@ class RunResult:
         ``ergodic (S,)`` ergodic metric at the snapshots, ``est_ms`` / ``est_t`` estimator update
         wall times and their simulation times, ``ctrl_ms`` / ``step_ms`` controller and whole-step wall times,
         ``train_X (M, n)``, ``train_y (M,)`` every sample the estimator received (readings
-        and blocked-motion samples), in order.
+        and blocked-motion samples), in order. ``sample_pos`` and ``y`` follow the first
+        sensing point; a world with ``k > 1`` points adds ``points_all (T, k, n)`` and
+        ``labels_all (T, k)``, and the sample counts cover every point.
     config : dict
         Resolved configuration, including the scene mapping under ``"scene"``.
     metrics : dict

@@ -85,11 +85,15 @@ class Recorder:
         a["x"][k] = info.get("x", reading.x)
         a["sample_pos"][k] = reading.points[0]
         a["y"][k] = reading.labels[0]
+        if reading.k > 1:  # every sensing point of an array or a team, beside the first one's track
+            self._all_points(reading)[k] = reading.points
+            a["labels_all"][k] = reading.labels
         if "contact" in info:
             touching, obj = bool(info["contact"]), int(info.get("object", -1))
         else:  # a world without truth (a replayed log): a contact reading touched the nearest object
-            touching = bool(reading.labels[0] == 1) and self.scene is not None
-            obj = int(self.scene.object_index(reading.points[:1])[0]) if touching else -1
+            hit = np.flatnonzero(reading.labels == 1)
+            touching = hit.size > 0 and self.scene is not None
+            obj = int(self.scene.object_index(reading.points[hit[:1]])[0]) if touching else -1
         if touching:
             a["contact"][k] = True
             a["object_hit"][k] = obj
@@ -97,6 +101,13 @@ class Recorder:
                 self.detection[obj] = reading.t
         if k % self.snap_every == 0 or k == self.steps - 1:
             self._snapshot(reading.t)
+
+    def _all_points(self, reading: Reading) -> np.ndarray:
+        """``(steps, k, n)`` positions of every sensing point (made at the first such reading)."""
+        if "points_all" not in self.a:
+            self.a["points_all"] = np.full((self.steps, reading.k, reading.points.shape[1]), np.nan)
+            self.a["labels_all"] = np.full((self.steps, reading.k), -1, dtype=np.int8)
+        return self.a["points_all"]
 
     def control(self, k: int, u: np.ndarray, ctrl_ms: float, step_ms: float) -> None:
         """Tick ``k``'s control and its wall times."""
@@ -158,10 +169,10 @@ def _duration(t: np.ndarray) -> float:
 
 def _common_metrics(a: dict[str, np.ndarray], wall_s: float) -> dict[str, Any]:
     """The metrics that need no ground truth."""
-    t = a["t"]
+    t, labels = a["t"], a.get("labels_all", a["y"])  # readings of every sensing point
     return {
-        "n_samples": int(np.count_nonzero(a["y"] >= 0)),
-        "n_contacts": int(np.count_nonzero(a["y"] == 1)),
+        "n_samples": int(np.count_nonzero(labels >= 0)),
+        "n_contacts": int(np.count_nonzero(labels == 1)),
         "sim_time_s": _duration(t),
         "wall_time_s": wall_s,
         "estimator_update_ms_median": float(np.median(a["est_ms"])) if len(a["est_ms"]) else 0.0,
