@@ -181,6 +181,10 @@ def _unorder(S: Array, m_ax: list[int]) -> Array:
     return S.transpose(order).reshape([mi * mi for mi in m_ax])
 
 
+#: The defaults of the GP settings, which the constructor shares.
+_GP = GPConfig()
+
+
 class GPShape:
     """GP shape estimate on counted cells with a tensor grid of inducing points (DTC).
 
@@ -242,16 +246,16 @@ class GPShape:
 
     def __init__(
         self,
-        sigma: float = 0.1,
-        amplitude: float = 100.0,
-        prior_mean: float = -5.0,
-        likelihood: str = "probit",
-        noise: float = 0.1,
+        sigma: float = _GP.sigma,
+        amplitude: float = _GP.amplitude,
+        prior_mean: float = _GP.prior_mean,
+        likelihood: str = _GP.likelihood,
+        noise: float = _GP.noise,
         inducing: int | None = None,
         cell: float | None = None,
-        weight: str = "sqrt",
-        boundary: float = 0.9,
-        newton_steps: int = 10,
+        weight: str = _GP.weight,
+        boundary: float = _GP.boundary,
+        newton_steps: int = _GP.newton_steps,
         margin: float = 0.0,
         bounds: Array | None = None,
         tol: float = 1e-4,
@@ -296,8 +300,8 @@ class GPShape:
             self.bounds_ = bounds_from_samples(X) if self.bounds is None else self.bounds.copy()
             L = self.bounds_[:, 1] - self.bounds_[:, 0]
             three = len(L) == 3
-            cell = self.cell if self.cell is not None else (0.02 if three else 0.01)
-            m1 = self.inducing if self.inducing is not None else (10 if three else 16)
+            cell = self.cell if self.cell is not None else (_GP.cell_3d if three else _GP.cell)
+            m1 = self.inducing if self.inducing is not None else (_GP.inducing_3d if three else _GP.inducing)
             shape = tuple(max(1, int(np.ceil(Li / cell - 1e-9))) for Li in L)
             self.store_ = CellStore(Grid(self.bounds_, shape))
             self.inducing_grid_ = Grid(self.bounds_, (m1,) * len(L))

@@ -48,6 +48,56 @@ if TYPE_CHECKING:
 WEIGHTS = ("count", "balanced", "sqrt", "one")
 
 
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Shape-estimator parameters.
+
+    Attributes
+    ----------
+    sigma
+        RBF kernel width of eq. 11 in workspace units.
+    C
+        SVM box constraint.
+    cell
+        Training-grid cell side of the fast estimator (workspace units).
+    weight
+        How the fast estimator weighs a cell's samples: ``count``, ``balanced``, ``sqrt`` or ``one``
+        (see :class:`ergoprobe.estimate.svm.FastSVM`).
+    sigma_3d, cell_3d
+        The same in 3D scenes (``None``: as in 2D). 3D gets fewer samples per unit of
+        surface in the same time, so a wider kernel spreads each contact further along it.
+    """
+
+    sigma: float = 0.07
+    C: float = 10.0
+    cell: float = 0.0075
+    weight: str = "count"
+    sigma_3d: float | None = 0.12
+    cell_3d: float | None = 0.02
+
+    def __post_init__(self) -> None:
+        for name in ("sigma", "C", "cell", "sigma_3d", "cell_3d"):
+            v = getattr(self, name)
+            if v is None and name.endswith("_3d"):
+                continue
+            if isinstance(v, bool) or not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
+                raise ConfigError(f"must be a positive number, got {v!r}", key=f"svm.{name}")
+        if self.weight not in WEIGHTS:
+            raise ConfigError(f"must be one of {', '.join(WEIGHTS)}, got {self.weight!r}", key="svm.weight")
+
+    def sigma_for(self, dim: int) -> float:
+        """Kernel width in a ``dim``-dimensional scene."""
+        return self.sigma_3d if dim == 3 and self.sigma_3d is not None else self.sigma
+
+    def cell_for(self, dim: int) -> float:
+        """Deduplication cell side in a ``dim``-dimensional scene."""
+        return self.cell_3d if dim == 3 and self.cell_3d is not None else self.cell
+
+
+#: The defaults of the estimator settings, which the constructors share.
+_DEFAULTS = EstimatorConfig()
+
+
 class CellStore:
     """Bounded summary of the raw samples: per (cell, label) a count and a position sum.
 
@@ -159,10 +209,10 @@ class FastSVM:
 
     def __init__(
         self,
-        sigma: float = 0.07,
-        C: float = 10.0,
-        cell: float = 0.0075,
-        weight: str = "count",
+        sigma: float = _DEFAULTS.sigma,
+        C: float = _DEFAULTS.C,
+        cell: float = _DEFAULTS.cell,
+        weight: str = _DEFAULTS.weight,
         bounds: Array | None = None,
         rank_tol: float = 1e-9,
         newton_steps: int = 1,
@@ -469,52 +519,6 @@ class FastSVM:
     def target(self, grid: Grid, proba: GridValues | None = None) -> GridValues:
         """The posterior ``P(y=1|x)`` on the grid (paper section IV-B)."""
         return self.grid_proba(grid) if proba is None else proba
-
-
-@dataclass(frozen=True)
-class EstimatorConfig:
-    """Shape-estimator parameters.
-
-    Attributes
-    ----------
-    sigma
-        RBF kernel width of eq. 11 in workspace units.
-    C
-        SVM box constraint.
-    cell
-        Training-grid cell side of the fast estimator (workspace units).
-    weight
-        How the fast estimator weighs a cell's samples: ``count``, ``balanced``, ``sqrt`` or ``one``
-        (see :class:`ergoprobe.estimate.svm.FastSVM`).
-    sigma_3d, cell_3d
-        The same in 3D scenes (``None``: as in 2D). 3D gets fewer samples per unit of
-        surface in the same time, so a wider kernel spreads each contact further along it.
-    """
-
-    sigma: float = 0.07
-    C: float = 10.0
-    cell: float = 0.0075
-    weight: str = "count"
-    sigma_3d: float | None = 0.12
-    cell_3d: float | None = 0.02
-
-    def __post_init__(self) -> None:
-        for name in ("sigma", "C", "cell", "sigma_3d", "cell_3d"):
-            v = getattr(self, name)
-            if v is None and name.endswith("_3d"):
-                continue
-            if isinstance(v, bool) or not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
-                raise ConfigError(f"must be a positive number, got {v!r}", key=f"svm.{name}")
-        if self.weight not in WEIGHTS:
-            raise ConfigError(f"must be one of {', '.join(WEIGHTS)}, got {self.weight!r}", key="svm.weight")
-
-    def sigma_for(self, dim: int) -> float:
-        """Kernel width in a ``dim``-dimensional scene."""
-        return self.sigma_3d if dim == 3 and self.sigma_3d is not None else self.sigma
-
-    def cell_for(self, dim: int) -> float:
-        """Deduplication cell side in a ``dim``-dimensional scene."""
-        return self.cell_3d if dim == 3 and self.cell_3d is not None else self.cell
 
 
 @register_estimator("svm", settings=EstimatorConfig)

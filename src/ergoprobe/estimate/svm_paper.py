@@ -13,7 +13,7 @@ import numpy as np
 
 from ergoprobe._types import Array, GridValues, Points
 from ergoprobe.estimate.base import check_samples, forget_fit
-from ergoprobe.estimate.svm import EstimatorConfig
+from ergoprobe.estimate.svm import _DEFAULTS, EstimatorConfig
 from ergoprobe.grid import Grid
 from ergoprobe.registry import register_estimator
 
@@ -42,7 +42,7 @@ class PaperSVM:
     posterior (the sigmoid fitted on held-out decision values) already lies at or above 0.5
     at the surface contacts, so ``{P >= 0.5}`` reaches them without anchoring the level."""
 
-    def __init__(self, sigma: float = 0.07, C: float = 10.0, random_state: int = 0):
+    def __init__(self, sigma: float = _DEFAULTS.sigma, C: float = _DEFAULTS.C, random_state: int = 0):
         self.sigma = sigma
         self.C = C
         self.random_state = random_state
