@@ -215,110 +215,185 @@ def check_estimator(
     rng = np.random.default_rng(seed)
     for n in dims:
         X, y = _data(n, rng)
-        m = X.shape[0]
         grid = Grid(np.array([[0.0, 1.0]] * n), _GRIDS[n])
         tag = f"{n}D"
-
-        est = make()
-        missing = [a for a in _PROTOCOL if not hasattr(est, a)]
-        if missing:
-            _fail(name, f"does not implement the Estimator protocol (missing {', '.join(missing)})")
-        if est.fitted_:
-            _fail(name, "a fresh estimator has fitted_ = True")
-        params = _params(est)
-        if est.fit(X, y) is not est:
-            _fail(name, f"{tag}: fit(X, y) did not return self")
-        _check_params(name, f"{tag}: fit", params, est)
-        if est.fitted_ is not True:
-            _fail(name, f"{tag}: fitted_ is not True after fitting both classes")
-        _check_capabilities(name, tag, est)
-
+        est, params = _check_first_fit(name, tag, make, X, y)
         out = _outputs(est, X, grid)
-        _finite_in(name, f"{tag}: predict_proba(X)", out["predict_proba"], (m,), 0.0, 1.0)
-        _finite_in(name, f"{tag}: decision_function(X)", out["decision_function"], (m,))
-        _finite_in(name, f"{tag}: grid_proba(grid)", out["grid_proba"], grid.shape, 0.0, 1.0)
-        _finite_in(name, f"{tag}: grid_decision(grid)", out["grid_decision"], grid.shape)
-        T = _finite_in(name, f"{tag}: target(grid)", out["target"], grid.shape, 0.0)
-        if not T.sum() > 0:
-            _fail(name, f"{tag}: target(grid) has no mass")
-        T_given = np.asarray(est.target(grid, out["grid_proba"]))
-        if T_given.shape != grid.shape or not np.allclose(T_given, T, rtol=1e-9, atol=1e-12):
-            _fail(name, f"{tag}: target(grid, grid_proba(grid)) differs from target(grid)")
-        for g, p in (("grid_proba", "predict_proba"), ("grid_decision", "decision_function")):
-            pointwise = np.asarray(getattr(est, p)(grid.points))
-            if pointwise.shape != (grid.size,) or not np.allclose(out[g].ravel(), pointwise, atol=1e-6):
-                err = np.max(np.abs(out[g].ravel() - pointwise)) if pointwise.shape == (grid.size,) else np.nan
-                _fail(name, f"{tag}: {g}(grid) is not {p}(grid.points) in C order (max diff {err:.3g})")
-        accuracy = float(np.mean((out["predict_proba"] >= 0.5) == (y == 1)))
-        if accuracy < min_accuracy:
-            _fail(name, f"{tag}: training accuracy of P >= 0.5 is {accuracy:.3f} < {min_accuracy}")
+        _check_outputs(name, tag, est, out, X, y, grid, min_accuracy)
+        _check_determinism(name, tag, make, est, out, X, y, grid)
+        _check_invalid_input(name, tag, make, est, out, X, y, grid)
+        _check_single_class(name, tag, make, X, grid)
+        _check_partial_fit(name, tag, make, out, X, y, grid, partial_atol)
+        _check_forgetting(name, tag, make, est, params, X, y)
 
-        # determinism: a fresh estimator, and the same one refitted
-        again = _outputs(make().fit(X, y), X, grid)
-        refit = _outputs(est.fit(X, y), X, grid)
-        for label, other in (("a fresh estimator", again), ("refitting the same estimator", refit)):
-            for key, v in out.items():
-                if not np.array_equal(v, other[key]):
-                    _fail(name, f"{tag}: {key} changed for the same input ({label})")
 
-        # invalid input is rejected and leaves the fit as it was
-        bad = X.copy()
-        bad[3, 0] = np.nan
-        _rejects(name, f"{tag}: fit with a NaN position", make().fit, bad, y)
-        bad_inf = X.copy()
-        bad_inf[5, -1] = np.inf
-        _rejects(name, f"{tag}: fit with an infinite position", make().fit, bad_inf, y)
-        _rejects(name, f"{tag}: partial_fit with a NaN position", est.partial_fit, bad[:10], y[:10])
-        _rejects(name, f"{tag}: fit with labels outside {{0, 1}}", make().fit, X, np.full(m, 2))
-        _rejects(name, f"{tag}: partial_fit with {n + 1} columns", est.partial_fit, np.zeros((4, n + 1)), y[:4])
-        if not np.array_equal(est.grid_proba(grid), out["grid_proba"]):
-            _fail(name, f"{tag}: a rejected partial_fit changed the estimate")
+def _check_first_fit(
+    name: str, tag: str, make: Callable[[], Any], X: np.ndarray, y: np.ndarray
+) -> tuple[Any, dict[str, Any]]:
+    """Rules of the protocol and the first fit: the members exist, a fresh estimator is not
+    fitted, ``fit`` returns ``self``, keeps the parameters and sets ``fitted_``; the optional
+    capabilities. Returns the fitted estimator and its constructor parameters."""
+    est = make()
+    missing = [a for a in _PROTOCOL if not hasattr(est, a)]
+    if missing:
+        _fail(name, f"does not implement the Estimator protocol (missing {', '.join(missing)})")
+    if est.fitted_:
+        _fail(name, "a fresh estimator has fitted_ = True")
+    params = _params(est)
+    if est.fit(X, y) is not est:
+        _fail(name, f"{tag}: fit(X, y) did not return self")
+    _check_params(name, f"{tag}: fit", params, est)
+    if est.fitted_ is not True:
+        _fail(name, f"{tag}: fitted_ is not True after fitting both classes")
+    _check_capabilities(name, tag, est)
+    return est, params
 
-        # single class: nothing to classify, uniform behaviour
-        for label in (0, 1):
-            one = make()
-            if one.fit(X, np.full(m, label, dtype=np.int8)) is not one:
-                _fail(name, f"{tag}: fit on labels all {label} did not return self")
-            if one.fitted_:
-                _fail(name, f"{tag}: fitted_ is True after seeing only label {label}")
-            o = _outputs(one, X, grid)
-            only = f"{tag}: with only label {label},"
-            _finite_in(name, f"{only} predict_proba", o["predict_proba"], (m,), 0.0, 1.0)
-            _finite_in(name, f"{only} grid_proba", o["grid_proba"], grid.shape, 0.0, 1.0)
-            _finite_in(name, f"{only} decision_function", o["decision_function"], (m,))
-            Tu = _finite_in(name, f"{only} target", o["target"], grid.shape, 0.0)
-            for key in ("predict_proba", "grid_proba", "target"):
-                if np.ptp(o[key]) > 0:
-                    _fail(name, f"{tag}: {key} is not uniform with only label {label}")
-            if not Tu.sum() > 0:
-                _fail(name, f"{tag}: target has no mass with only label {label}")
 
-        # partial_fit on two batches = fit on both
-        h = m // 2
-        inc = make()
-        inc_params = _params(inc)
-        if inc.partial_fit(X[:h], y[:h]) is not inc:
-            _fail(name, f"{tag}: partial_fit did not return self")
-        inc.partial_fit(X[h:], y[h:])
-        _check_params(name, f"{tag}: partial_fit", inc_params, inc)
-        diff = float(np.max(np.abs(inc.grid_proba(grid) - out["grid_proba"])))
-        if diff > partial_atol:
-            _fail(name, f"{tag}: partial_fit on two batches differs from fit by {diff:.3g} > {partial_atol} in P")
+def _check_outputs(
+    name: str,
+    tag: str,
+    est: Any,
+    out: dict[str, np.ndarray],
+    X: np.ndarray,
+    y: np.ndarray,
+    grid: Grid,
+    min_accuracy: float,
+) -> None:
+    """Rules of a fitted estimator's outputs ``out``: shapes, finite values and ranges, the
+    target's mass and its given-``P`` form, grid methods = pointwise ones, training accuracy."""
+    m = X.shape[0]
+    _finite_in(name, f"{tag}: predict_proba(X)", out["predict_proba"], (m,), 0.0, 1.0)
+    _finite_in(name, f"{tag}: decision_function(X)", out["decision_function"], (m,))
+    _finite_in(name, f"{tag}: grid_proba(grid)", out["grid_proba"], grid.shape, 0.0, 1.0)
+    _finite_in(name, f"{tag}: grid_decision(grid)", out["grid_decision"], grid.shape)
+    T = _finite_in(name, f"{tag}: target(grid)", out["target"], grid.shape, 0.0)
+    if not T.sum() > 0:
+        _fail(name, f"{tag}: target(grid) has no mass")
+    T_given = np.asarray(est.target(grid, out["grid_proba"]))
+    if T_given.shape != grid.shape or not np.allclose(T_given, T, rtol=1e-9, atol=1e-12):
+        _fail(name, f"{tag}: target(grid, grid_proba(grid)) differs from target(grid)")
+    for g, p in (("grid_proba", "predict_proba"), ("grid_decision", "decision_function")):
+        pointwise = np.asarray(getattr(est, p)(grid.points))
+        if pointwise.shape != (grid.size,) or not np.allclose(out[g].ravel(), pointwise, atol=1e-6):
+            err = np.max(np.abs(out[g].ravel() - pointwise)) if pointwise.shape == (grid.size,) else np.nan
+            _fail(name, f"{tag}: {g}(grid) is not {p}(grid.points) in C order (max diff {err:.3g})")
+    accuracy = float(np.mean((out["predict_proba"] >= 0.5) == (y == 1)))
+    if accuracy < min_accuracy:
+        _fail(name, f"{tag}: training accuracy of P >= 0.5 is {accuracy:.3f} < {min_accuracy}")
 
-        # fit forgets earlier fits: after the fits on A, a fit on B (A moved to another box,
-        # the ball with it) gives what a fresh estimator fitted on B gives
-        XB = X + 2.0
-        grid_b = Grid(np.array([[2.0, 3.0]] * n), _GRIDS[n])
-        fresh_b = _outputs(make().fit(XB, y), XB, grid_b)
-        est.fit(XB, y)
-        _check_params(name, f"{tag}: a second fit", params, est)
-        after_a = _outputs(est, XB, grid_b)
-        for key, v in fresh_b.items():
-            w = after_a[key]
-            if v.shape != w.shape or not np.allclose(w, v, rtol=1e-12, atol=1e-12):
-                err = float(np.max(np.abs(w - v))) if v.shape == w.shape else np.nan
-                _fail(
-                    name,
-                    f"{tag}: fit does not forget earlier fits: after a fit on other data, {key} differs from "
-                    f"a fresh estimator's on the same samples (max diff {err:.3g})",
-                )
+
+def _check_determinism(
+    name: str,
+    tag: str,
+    make: Callable[[], Any],
+    est: Any,
+    out: dict[str, np.ndarray],
+    X: np.ndarray,
+    y: np.ndarray,
+    grid: Grid,
+) -> None:
+    """Rule: the same input gives the same outputs ``out``, from a fresh estimator and on
+    refitting ``est``."""
+    again = _outputs(make().fit(X, y), X, grid)
+    refit = _outputs(est.fit(X, y), X, grid)
+    for label, other in (("a fresh estimator", again), ("refitting the same estimator", refit)):
+        for key, v in out.items():
+            if not np.array_equal(v, other[key]):
+                _fail(name, f"{tag}: {key} changed for the same input ({label})")
+
+
+def _check_invalid_input(
+    name: str,
+    tag: str,
+    make: Callable[[], Any],
+    est: Any,
+    out: dict[str, np.ndarray],
+    X: np.ndarray,
+    y: np.ndarray,
+    grid: Grid,
+) -> None:
+    """Rule: NaN or infinite positions, labels outside {0, 1} and a wrong number of columns
+    raise ``ValueError`` and leave the fitted ``est`` as it was."""
+    m, n = X.shape
+    bad = X.copy()
+    bad[3, 0] = np.nan
+    _rejects(name, f"{tag}: fit with a NaN position", make().fit, bad, y)
+    bad_inf = X.copy()
+    bad_inf[5, -1] = np.inf
+    _rejects(name, f"{tag}: fit with an infinite position", make().fit, bad_inf, y)
+    _rejects(name, f"{tag}: partial_fit with a NaN position", est.partial_fit, bad[:10], y[:10])
+    _rejects(name, f"{tag}: fit with labels outside {{0, 1}}", make().fit, X, np.full(m, 2))
+    _rejects(name, f"{tag}: partial_fit with {n + 1} columns", est.partial_fit, np.zeros((4, n + 1)), y[:4])
+    if not np.array_equal(est.grid_proba(grid), out["grid_proba"]):
+        _fail(name, f"{tag}: a rejected partial_fit changed the estimate")
+
+
+def _check_single_class(name: str, tag: str, make: Callable[[], Any], X: np.ndarray, grid: Grid) -> None:
+    """Rule: single-class input leaves ``fitted_`` False with finite, uniform outputs and a
+    target with positive mass."""
+    m = X.shape[0]
+    for label in (0, 1):
+        one = make()
+        if one.fit(X, np.full(m, label, dtype=np.int8)) is not one:
+            _fail(name, f"{tag}: fit on labels all {label} did not return self")
+        if one.fitted_:
+            _fail(name, f"{tag}: fitted_ is True after seeing only label {label}")
+        o = _outputs(one, X, grid)
+        only = f"{tag}: with only label {label},"
+        _finite_in(name, f"{only} predict_proba", o["predict_proba"], (m,), 0.0, 1.0)
+        _finite_in(name, f"{only} grid_proba", o["grid_proba"], grid.shape, 0.0, 1.0)
+        _finite_in(name, f"{only} decision_function", o["decision_function"], (m,))
+        Tu = _finite_in(name, f"{only} target", o["target"], grid.shape, 0.0)
+        for key in ("predict_proba", "grid_proba", "target"):
+            if np.ptp(o[key]) > 0:
+                _fail(name, f"{tag}: {key} is not uniform with only label {label}")
+        if not Tu.sum() > 0:
+            _fail(name, f"{tag}: target has no mass with only label {label}")
+
+
+def _check_partial_fit(
+    name: str,
+    tag: str,
+    make: Callable[[], Any],
+    out: dict[str, np.ndarray],
+    X: np.ndarray,
+    y: np.ndarray,
+    grid: Grid,
+    partial_atol: float,
+) -> None:
+    """Rule: ``partial_fit`` returns ``self``, keeps the parameters, and on two batches matches
+    ``fit`` on both (outputs ``out``) within ``partial_atol`` in probability."""
+    h = X.shape[0] // 2
+    inc = make()
+    inc_params = _params(inc)
+    if inc.partial_fit(X[:h], y[:h]) is not inc:
+        _fail(name, f"{tag}: partial_fit did not return self")
+    inc.partial_fit(X[h:], y[h:])
+    _check_params(name, f"{tag}: partial_fit", inc_params, inc)
+    diff = float(np.max(np.abs(inc.grid_proba(grid) - out["grid_proba"])))
+    if diff > partial_atol:
+        _fail(name, f"{tag}: partial_fit on two batches differs from fit by {diff:.3g} > {partial_atol} in P")
+
+
+def _check_forgetting(
+    name: str, tag: str, make: Callable[[], Any], est: Any, params: dict[str, Any], X: np.ndarray, y: np.ndarray
+) -> None:
+    """Rule: ``fit`` forgets earlier fits. After the fits of ``est`` on A, a fit on B (A moved
+    to another box, the ball with it) gives what a fresh estimator fitted on B gives, and
+    keeps the constructor parameters ``params``."""
+    n = X.shape[1]
+    XB = X + 2.0
+    grid_b = Grid(np.array([[2.0, 3.0]] * n), _GRIDS[n])
+    fresh_b = _outputs(make().fit(XB, y), XB, grid_b)
+    est.fit(XB, y)
+    _check_params(name, f"{tag}: a second fit", params, est)
+    after_a = _outputs(est, XB, grid_b)
+    for key, v in fresh_b.items():
+        w = after_a[key]
+        if v.shape != w.shape or not np.allclose(w, v, rtol=1e-12, atol=1e-12):
+            err = float(np.max(np.abs(w - v))) if v.shape == w.shape else np.nan
+            _fail(
+                name,
+                f"{tag}: fit does not forget earlier fits: after a fit on other data, {key} differs from "
+                f"a fresh estimator's on the same samples (max diff {err:.3g})",
+            )
