@@ -180,21 +180,38 @@ def test_explorer_on_its_own_follows_simulate():
     np.testing.assert_array_equal(explorer.estimate(ep.Grid.regular(scene.bounds, 200)).mask, ref.arrays["est_mask"])
 
 
+def test_without_normals_the_contact_impulse_gives_the_normal():
+    """A world that measures no normal: the planned minus the measured velocity change at a
+    blocked step points into the surface along its normal (frictionless contact)."""
+    scene, cfg = ep.load_scene("triangle"), ep.RunConfig(duration=10.0)
+    world = PointProbe(scene, cfg)
+    explorer = ep.Explorer(world.bounds, cfg, seed=0)
+    reading, cosines = world.reset(0), []
+    for _ in range(cfg.steps):
+        blind = Reading(reading.t, reading.x, reading.points, reading.labels, reading.blocked)
+        explorer.observe(blind)
+        if reading.blocked[0]:
+            cosines.append(float(explorer._inward(blind, 0) @ -reading.normal[0]))
+        reading = world.step(explorer.act())
+    assert len(cosines) >= 20
+    assert np.median(cosines) > 0.999 and np.mean(np.array(cosines) > 0.9) > 0.9, cosines
+
+
 @pytest.mark.parametrize("scene", ["square", "triangle", "circle"])
 def test_without_normals_the_estimate_stays_good(scene):
-    """Blocked-motion samples along the attempted motion, when the world measures no
-    normal: IoU close to the run with normals over several starts."""
+    """Blocked-motion samples from the contact impulse, when the world measures no normal:
+    IoU as with normals over several starts, also under position noise."""
     from ergoprobe.world.scene import random_start
 
-    base = ep.RunConfig(duration=8.0)
+    base = ep.RunConfig(duration=8.0, position_noise=0.005)
     blind = base.replace(point=ep.worlds.PointConfig(normals=False))
     with_n, without = [], []
     for s in range(3):
         sc = random_start(ep.load_scene(scene), s)
         with_n.append(ep.simulate(sc, base, seed=s).metrics["iou"])
         without.append(ep.simulate(sc, blind, seed=s).metrics["iou"])
-    assert np.median(without) >= 0.85, without
-    assert np.median(without) >= np.median(with_n) - 0.05, (with_n, without)
+    assert np.median(without) >= np.median(with_n) - 0.02, (with_n, without)
+    assert np.median(without) >= 0.7, without
 
 
 def test_registries_list_the_builtins():

@@ -169,6 +169,7 @@ class Explorer:
         self._prev_x: Vector | None = None
         self._motion: Vector | None = None
         self._anchor: Vector | None = None
+        self._impulse: Vector | None = None
 
     # -- observing -------------------------------------------------------------------------
     def observe(self, reading: Reading) -> None:
@@ -187,13 +188,21 @@ class Explorer:
         self.n_observed += 1
 
     def _track_motion(self, reading: Reading) -> None:
-        """The attempted displacement of the body: the planned step under the last control
-        when this explorer acts; else (a replayed log) the measured motion since the body
-        was last a blocked-motion depth away, so that a probe resting on a surface keeps the
-        direction it arrived from rather than that of its position noise."""
+        """What the motion says about a surface that stopped it.
+
+        When this explorer acts: the attempted displacement (the planned step under the
+        last control) and the contact impulse, the planned minus the measured velocity
+        change (a surface can only push outward, so the impulse's opposite points into it;
+        for a model without velocity states, the planned minus the measured position).
+        Else (a replayed log): the measured motion since the body was last a blocked-motion
+        depth away, so that a probe resting on a surface keeps the direction it arrived
+        from rather than that of its position noise."""
         n, x = self.dim, reading.x
+        self._impulse = None
         if self._prev_x is not None and self._last_u is not None:
-            self._motion = self.dynamics.step(self._prev_x, self._last_u, self.dt)[:n] - self._prev_x[:n]
+            planned = self.dynamics.step(self._prev_x, self._last_u, self.dt)
+            self._motion = planned[:n] - self._prev_x[:n]
+            self._impulse = planned[n : 2 * n] - x[n : 2 * n] if len(x) >= 2 * n else planned[:n] - x[:n]
         elif self._anchor is None:
             self._anchor = np.array(x[:n], dtype=float)
         else:
@@ -209,7 +218,8 @@ class Explorer:
             inward = self._inward(reading, i)
             if inward is not None:
                 # the probe was stopped: the space just behind the surface it pushed against
-                # is solid (along the inward normal where it is measured, else along the motion)
+                # is solid (along the inward normal where it is measured, else against the
+                # contact impulse, else along the motion)
                 self._pending_X.append(p + self.blocked_depth * inward)
                 self._pending_y.append(1)
         if y < 0:
@@ -227,7 +237,7 @@ class Explorer:
         """Unit vector into the surface at blocked point ``i``, or ``None`` if unknown."""
         if reading.normal is not None and reading.normal[i].any():
             return -reading.normal[i]
-        d = self._motion
+        d = self._impulse if self._impulse is not None and np.any(self._impulse != 0.0) else self._motion
         norm = float(np.linalg.norm(d)) if d is not None else 0.0
         return d / norm if norm > 0 else None
 

@@ -40,8 +40,9 @@ class PointConfig:
     normals
         Report the outward surface normal with a blocked contact, as a probe with a force
         sensor could. ``False`` gives readings without normals, as from a probe that only
-        knows that it was stopped; the algorithm then places its blocked-motion sample along
-        the attempted motion.
+        knows that it was stopped; the algorithm then places its blocked-motion sample
+        against the contact impulse (planned minus measured velocity, which for a
+        frictionless contact is the normal itself), else along the attempted motion.
     """
 
     normals: bool = True
