@@ -16,7 +16,14 @@ from typing import Any
 
 from ergoprobe._threads import one_blas_thread
 from ergoprobe.experiments.claims import Claim
-from ergoprobe.experiments.compare import DETECT_BY_S, FIGURE, CompareConfig, format_table, plan_trials
+from ergoprobe.experiments.compare import (
+    DETECT_BY_S,
+    FIGURE,
+    CompareConfig,
+    CompareResult,
+    format_table,
+    plan_trials,
+)
 from ergoprobe.experiments.compare import run as run_compare
 from ergoprobe.experiments.config import ExperimentConfig
 from ergoprobe.record import atomic_write_bytes
@@ -105,10 +112,6 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     rows = {c: [r for r in res.rows if r["controller"] == c] for c in cc.controllers}
     max_detected = {c: max(int(r["n_detected"]) for r in rs) for c, rs in rows.items()}
     t_all = [r["time_all_detected"] for r in rows["esac"] if r["time_all_detected"] not in (None, "")]
-    es, ge = res.summary["esac"], res.summary["geer"]
-    by = min(DETECT_BY_S, cc.duration)
-    n_geer = {k: sum(int(r["n_detected"]) == k for r in rows["geer"]) for k in range(4)}
-    geer_hist = ", ".join(f"{v} trial{'s' * (v != 1)} with {k}" for k, v in n_geer.items() if v)
     numbers = {
         "scene": SCENE,
         "trials": cc.trials,
@@ -122,8 +125,34 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "stale_trials_removed": stale,
         "dir": str(Path(cc.out).relative_to(config.out)),
     }
+    claims = _claims(cc, res.summary, rows["geer"], max_detected, t_all)
+    return {
+        "title": TITLE,
+        "numbers": numbers,
+        "files": [
+            {"path": FIGURE, "caption": _caption(cc, res.summary)},
+            {"path": TABLE, "caption": "Per-controller summary of the comparison"},
+            {"path": f"{numbers['dir']}/trials.csv", "caption": "one row per (controller, trial)"},
+        ],
+        "claims": [c.to_dict() for c in claims],
+        "notes": _notes(cc, res, numbers["dir"]),
+    }
+
+
+def _claims(
+    cc: CompareConfig,
+    summary: dict[str, Any],
+    geer_rows: list[dict[str, Any]],
+    max_detected: dict[str, int],
+    t_all: list[float],
+) -> list[Claim]:
+    """eSAC detects every object within 40 s in every trial; gEER at most two (its trials ``geer_rows``)."""
+    es, ge = summary["esac"], summary["geer"]
+    by = min(DETECT_BY_S, cc.duration)
+    n_geer = {k: sum(int(r["n_detected"]) == k for r in geer_rows) for k in range(4)}
+    geer_hist = ", ".join(f"{v} trial{'s' * (v != 1)} with {k}" for k, v in n_geer.items() if v)
     latest = f", the last object at the latest after {max(t_all):.2f} s" if t_all else ""
-    claims = [
+    return [
         Claim(
             "eSAC detects all objects within 40 s in every trial (Fig. e_greedy_esac)",
             "all three objects within 40 s in each of 20 random trials",
@@ -144,7 +173,12 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             f"most objects gEER detected in any trial <= {GEER_MAX_DETECTED}",
         ),
     ]
-    caption = (
+
+
+def _caption(cc: CompareConfig, summary: dict[str, Any]) -> str:
+    """The figure's caption, with each controller's detections and median IoU."""
+    es, ge = summary["esac"], summary["geer"]
+    return (
         f"eSAC and gEER on `{SCENE}` from {cc.trials} random start{'s' * (cc.trials != 1)}, {cc.duration:g} s "
         "each. (A) final posterior (colour), estimate (white) and true shapes (green) of two sample trials per "
         "controller; (B) the probe's path over the first trial, contacts in black; (C) objects detected over "
@@ -152,9 +186,13 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         f"{es['n_all_detected']} of {es['n_trials']} trials (median IoU {_f(es['median_iou'])}), gEER in "
         f"{ge['n_all_detected']} (median IoU {_f(ge['median_iou'])})."
     )
+
+
+def _notes(cc: CompareConfig, res: CompareResult, trials_dir: str) -> list[str]:
+    """The notes: where the trials are stored, why gEER stays on one object, a short run's caveat."""
     notes = [
         "The comparison is `ergoprobe compare --scene multi --controllers esac,geer` with the same trials: "
-        f"its trials are stored under `{numbers['dir']}/` and reused by the next call "
+        f"its trials are stored under `{trials_dir}/` and reused by the next call "
         f"({res.n_run} simulated now, {len(res.rows) - res.n_run} reused).",
         "gEER samples 50 candidates in a ball of radius 0.2 around the probe and tracks the one most likely to "
         "give a contact. Before its first contact this is a local random walk, and once an estimate exists the "
@@ -162,17 +200,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     ]
     if cc.duration < DETECT_BY_S:
         notes.append(f"The trials last {cc.duration:g} s, less than the paper's 40 s criterion.")
-    return {
-        "title": TITLE,
-        "numbers": numbers,
-        "files": [
-            {"path": FIGURE, "caption": caption},
-            {"path": TABLE, "caption": "Per-controller summary of the comparison"},
-            {"path": f"{numbers['dir']}/trials.csv", "caption": "one row per (controller, trial)"},
-        ],
-        "claims": [c.to_dict() for c in claims],
-        "notes": notes,
-    }
+    return notes
 
 
 def _f(v: float | None) -> str:

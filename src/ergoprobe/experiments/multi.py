@@ -6,6 +6,7 @@ Depends on :mod:`ergoprobe.experiments.sweeps`.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -54,12 +55,36 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     m = res.metrics
     shares = late_contact_shares(res)
     ms = [load_metrics(s, config.runs_dir) for s in sweep_specs]
-    all_found = [bool(x["all_detected"]) for x in ms]
-    t_all = spread([x["time_all_detected"] for x in ms if x["all_detected"]])
     sweep_shares = [min(late_contact_shares(load_result(s, config.runs_dir))) for s in sweep_specs]
     dur = config.run_duration
     det = ", ".join("never" if d is None else f"{d:.2f} s" for d in m["detection_times"])
-    numbers = {
+    numbers = _numbers(m, shares, ms, sweep_shares)
+    claims = _claims(m, ms, numbers, sweep_shares, det, dur)
+    return {
+        "title": TITLE,
+        "numbers": numbers,
+        "files": [_figure_file(path, dur, det)],
+        "claims": [c.to_dict() for c in claims],
+        "notes": [
+            "An object is found when the probe first touches it (true contact). Contact shares count control "
+            f"steps in contact per object in {_late_window(dur)}."
+        ],
+    }
+
+
+def _late_window(dur: float) -> str:
+    """The late window ``LATE`` of a run of ``dur`` seconds, as text."""
+    return f"{LATE[0] * dur:.0f}-{dur:g} s"
+
+
+def _numbers(
+    m: dict[str, Any], shares: list[float], ms: list[dict[str, Any]], sweep_shares: list[float]
+) -> dict[str, Any]:
+    """The figure run's numbers (metrics ``m``, late ``shares``) and the sweep's (metrics ``ms``,
+    smallest late share per run ``sweep_shares``)."""
+    all_found = [bool(x["all_detected"]) for x in ms]
+    t_all = spread([x["time_all_detected"] for x in ms if x["all_detected"]])
+    return {
         "figure_run": {
             "detection_times": m["detection_times"],
             "time_all_detected": m["time_all_detected"],
@@ -74,10 +99,23 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             "iou": spread([x["iou"] for x in ms]),
         },
     }
+
+
+def _claims(
+    m: dict[str, Any],
+    ms: list[dict[str, Any]],
+    numbers: dict[str, Any],
+    sweep_shares: list[float],
+    det: str,
+    dur: float,
+) -> list[Claim]:
+    """Every object found, the last one within 6 s, and the late contacts shared among all."""
+    all_found = [bool(x["all_detected"]) for x in ms]
+    t_all = numbers["sweep"]["time_all_detected"]
+    shares = numbers["figure_run"]["late_contact_shares"]
     frac = numbers["sweep"]["fraction_all_detected"]
     t_fig = m["time_all_detected"]
-    late = f"{LATE[0] * dur:.0f}-{dur:g} s"
-    claims = [
+    return [
         Claim(
             "Every object is found, with no prior on their number (Fig. mult_obj)",
             "all three found",
@@ -100,7 +138,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         Claim(
             "Late in the run the time is shared among all objects (Fig. mult_obj)",
             "distributes the time amongst the three shapes (11-30 s)",
-            f"smallest share of the contacts in {late} on one object: figure run {min(shares):.2f}, "
+            f"smallest share of the contacts in {_late_window(dur)} on one object: figure run {min(shares):.2f}, "
             f"random starts median {fmt_spread(numbers['sweep']['min_late_share'], digits=2)}",
             float(np.median(sweep_shares)) if sweep_shares else float("nan"),
             ">=",
@@ -108,23 +146,16 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             f"median smallest share >= {SHARE_MIN}",
         ),
     ]
+
+
+def _figure_file(path: Path, dur: float, det: str) -> dict[str, str]:
+    """The figure's entry in the files list, with its caption (first contacts ``det``)."""
     return {
-        "title": TITLE,
-        "numbers": numbers,
-        "files": [
-            {
-                "path": path.name,
-                "caption": (
-                    f"Three objects (a disc, a rotated square, a triangle; numbered in the first panel) at t = "
-                    f"{times_text(dur)} from the start (0.1, 0.1), seed 0; the estimator is not told how "
-                    "many objects there are. Below: Gamma(t), the first contact with each object (dashed) and the "
-                    f"contact steps per object (ticks). First contacts: {det}."
-                ),
-            }
-        ],
-        "claims": [c.to_dict() for c in claims],
-        "notes": [
-            "An object is found when the probe first touches it (true contact). Contact shares count control "
-            f"steps in contact per object in {late}."
-        ],
+        "path": path.name,
+        "caption": (
+            f"Three objects (a disc, a rotated square, a triangle; numbered in the first panel) at t = "
+            f"{times_text(dur)} from the start (0.1, 0.1), seed 0; the estimator is not told how "
+            "many objects there are. Below: Gamma(t), the first contact with each object (dashed) and the "
+            f"contact steps per object (ticks). First contacts: {det}."
+        ),
     }

@@ -6,6 +6,7 @@ Depends on :mod:`ergoprobe.experiments.sweeps` and :mod:`ergoprobe.experiments.a
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from ergoprobe.experiments.analysis import gamma_change_split
@@ -13,7 +14,7 @@ from ergoprobe.experiments.claims import Claim, fmt_spread, spread
 from ergoprobe.experiments.config import ExperimentConfig
 from ergoprobe.experiments.runs import RunSpec, execute, load_metrics, load_result
 from ergoprobe.experiments.sweeps import figure_run, sweep
-from ergoprobe.record import times_text
+from ergoprobe.record import RunResult, times_text
 
 TITLE = "Fig. diffShapes: diamond and clover"
 FIGURE_SCENES = ("diamond", "clover")
@@ -42,83 +43,110 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         for s, r in zip(FIGURE_SCENES, figs, strict=True)
     ]
     plot_shapes(figs, labels, path)
-    dur = config.run_duration
-    numbers: dict[str, Any] = {"figure_runs": {}, "sweep": {}}
+    numbers: dict[str, Any] = {"figure_runs": _figure_numbers(figs), "sweep": {}}
+    claims = []
+    free_changes: list[float] = []
+    n_over = 0
+    for s in SWEEP_SCENES:
+        entry, split = _sweep_numbers(config, s)
+        if s in FIGURE_SCENES:
+            free_changes += [x["free"] for x in split]
+        numbers["sweep"][s] = entry
+        n_over += entry["n_overshoot"]
+        claims.append(_iou_claim(s, entry, config.run_duration))
+    claims.append(_free_motion_claim(free_changes))
+    return {
+        "title": TITLE,
+        "numbers": numbers,
+        "files": [_figure_file(path, config.run_duration)],
+        "claims": [c.to_dict() for c in claims],
+        "notes": _notes(config, n_over),
+    }
+
+
+def _figure_numbers(figs: list[RunResult]) -> dict[str, dict[str, Any]]:
+    """Per figure scene: IoU, area error, first contact and the split Gamma change of its run."""
+    out: dict[str, dict[str, Any]] = {}
     for s, r in zip(FIGURE_SCENES, figs, strict=True):
-        numbers["figure_runs"][s] = {
+        out[s] = {
             "iou": r.metrics["iou"],
             "area_error": r.metrics["area_error"],
             "first_contact_s": r.metrics["first_contact_s"],
             "gamma_change": gamma_change_split(r),
         }
-    claims = []
-    free_changes: list[float] = []
-    n_over = 0
-    for s in SWEEP_SCENES:
-        specs = sweep(config, s)
-        ms = [load_metrics(sp, config.runs_dir) for sp in specs]
-        iou = spread([m["iou"] for m in ms])
-        ae = spread([m["area_error"] for m in ms])
-        results = [load_result(sp, config.runs_dir) for sp in specs]
-        split = [gamma_change_split(r) for r in results]
-        # estimate that transiently covers more than the empty estimate misses (it spilled over the workspace)
-        overshoot = sum(bool(r.arrays["snap_gamma"].max() > r.arrays["snap_gamma"][0] + 1e-12) for r in results)
-        if s in FIGURE_SCENES:
-            free_changes += [x["free"] for x in split]
-        numbers["sweep"][s] = {
-            "iou": iou,
-            "area_error": ae,
-            "gamma_change_free": spread([x["free"] for x in split]),
-            "gamma_change_contact": spread([x["contact"] for x in split]),
-            "n_overshoot": overshoot,
-        }
-        n_over += overshoot
-        claims.append(
-            Claim(
-                f"The {s} is estimated (IoU at {dur:g} s)",
-                "converges onto the shape (visual)",
-                f"IoU median {fmt_spread(iou)}, area error {fmt_spread(ae, 100, 1, ' %')} over {iou['n']} starts",
-                iou["median"],
-                ">=",
-                IOU_MIN,
-                f"median IoU >= {IOU_MIN}",
-            )
-        )
-    fc = spread(free_changes)
-    claims.append(
-        Claim(
-            "Non-contact motion reshapes the estimate (diffShapes)",
-            "shapes estimated through non-contact motion before continuous contact (~6 s)",
-            f"net change of Gamma summed over the contact-free stretches after the first contact: median "
-            f"{fmt_spread(fc, digits=4)} over {fc['n']} diamond and clover runs",
-            fc["median"],
-            "<",
-            0.0,
-            "median change < 0",
-        )
+    return out
+
+
+def _sweep_numbers(config: ExperimentConfig, s: str) -> tuple[dict[str, Any], list[dict[str, float]]]:
+    """The sweep of scene ``s``: its numbers entry and each run's split Gamma change."""
+    specs = sweep(config, s)
+    ms = [load_metrics(sp, config.runs_dir) for sp in specs]
+    iou = spread([m["iou"] for m in ms])
+    ae = spread([m["area_error"] for m in ms])
+    results = [load_result(sp, config.runs_dir) for sp in specs]
+    split = [gamma_change_split(r) for r in results]
+    # estimate that transiently covers more than the empty estimate misses (it spilled over the workspace)
+    overshoot = sum(bool(r.arrays["snap_gamma"].max() > r.arrays["snap_gamma"][0] + 1e-12) for r in results)
+    entry = {
+        "iou": iou,
+        "area_error": ae,
+        "gamma_change_free": spread([x["free"] for x in split]),
+        "gamma_change_contact": spread([x["contact"] for x in split]),
+        "n_overshoot": overshoot,
+    }
+    return entry, split
+
+
+def _iou_claim(s: str, entry: dict[str, Any], dur: float) -> Claim:
+    """The claim that scene ``s`` is estimated: median IoU of its sweep at the end of the run."""
+    iou, ae = entry["iou"], entry["area_error"]
+    return Claim(
+        f"The {s} is estimated (IoU at {dur:g} s)",
+        "converges onto the shape (visual)",
+        f"IoU median {fmt_spread(iou)}, area error {fmt_spread(ae, 100, 1, ' %')} over {iou['n']} starts",
+        iou["median"],
+        ">=",
+        IOU_MIN,
+        f"median IoU >= {IOU_MIN}",
     )
+
+
+def _free_motion_claim(free_changes: list[float]) -> Claim:
+    """The claim that contact-free motion lowers Gamma (median over the figure scenes' sweeps)."""
+    fc = spread(free_changes)
+    return Claim(
+        "Non-contact motion reshapes the estimate (diffShapes)",
+        "shapes estimated through non-contact motion before continuous contact (~6 s)",
+        f"net change of Gamma summed over the contact-free stretches after the first contact: median "
+        f"{fmt_spread(fc, digits=4)} over {fc['n']} diamond and clover runs",
+        fc["median"],
+        "<",
+        0.0,
+        "median change < 0",
+    )
+
+
+def _figure_file(path: Path, dur: float) -> dict[str, str]:
+    """The figure's entry in the files list, with its caption."""
     rows = " and ".join(FIGURE_SCENES)
     return {
-        "title": TITLE,
-        "numbers": numbers,
-        "files": [
-            {
-                "path": path.name,
-                "caption": (
-                    f"The {rows} from the paper's start (0.1, 0.1), seed 0, at t = {times_text(dur)}: "
-                    "posterior (colour), trajectory since the previous panel (magenta), true shape (green), "
-                    "estimate P >= 0.5 (white); the final estimates are boxed as in the paper."
-                ),
-            }
-        ],
-        "claims": [c.to_dict() for c in claims],
-        "notes": [
-            f"In {n_over} of {len(SWEEP_SCENES) * config.n_seeds} sweep runs Gamma rose at some snapshot above "
-            "its value for the empty estimate: the estimate briefly spilled over much of the workspace (an early "
-            "fit on few samples) and free-space readings then removed it; those runs dominate the range of the "
-            "contact-free Gamma change, which is why the claim uses the median.",
-            f"The IoU claims use {config.n_seeds} runs per shape, each from a start drawn uniformly from the free "
-            "workspace by its seed (without noise the seed alone would change nothing); the figure uses the "
-            "paper's start.",
-        ],
+        "path": path.name,
+        "caption": (
+            f"The {rows} from the paper's start (0.1, 0.1), seed 0, at t = {times_text(dur)}: "
+            "posterior (colour), trajectory since the previous panel (magenta), true shape (green), "
+            "estimate P >= 0.5 (white); the final estimates are boxed as in the paper."
+        ),
     }
+
+
+def _notes(config: ExperimentConfig, n_over: int) -> list[str]:
+    """The notes: sweep runs whose estimate overshot, and how the starts are drawn."""
+    return [
+        f"In {n_over} of {len(SWEEP_SCENES) * config.n_seeds} sweep runs Gamma rose at some snapshot above "
+        "its value for the empty estimate: the estimate briefly spilled over much of the workspace (an early "
+        "fit on few samples) and free-space readings then removed it; those runs dominate the range of the "
+        "contact-free Gamma change, which is why the claim uses the median.",
+        f"The IoU claims use {config.n_seeds} runs per shape, each from a start drawn uniformly from the free "
+        "workspace by its seed (without noise the seed alone would change nothing); the figure uses the "
+        "paper's start.",
+    ]
