@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from ergoprobe.plot.common import (
     plt,
     style_axes,
 )
-from ergoprobe.world.scene import scene_from_dict
+from ergoprobe.world.scene import Scene, scene_from_dict
 
 COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:brown")
 
@@ -79,36 +80,59 @@ def plot_compare(
         samples = data[name][:2]
         for c in range(2):
             ax = fig.add_subplot(gs[r, c])
-            if c < len(samples):
-                rec, arr = samples[c]
-                tg = Grid(scene.bounds, tuple(int(s) for s in arr["target_grid"]))
-                im = draw_posterior(ax, arr["P"], tg)
-                draw_true(ax, scene)
-                draw_estimate(ax, arr["mask"], tg)
-                ax.plot(*arr["pos"][0], "s", color=TRAJ, ms=6, mec="k", mew=0.5)
-                row = rec["row"]
-                found = f"{row['n_detected']}/{len(scene.objects)} found"
-                title = f"{name}, trial {row['trial']}: {found}, IoU {row['iou']:.2f}"
-            else:
-                title = f"{name}: no trial"
-            style_axes(ax, scene, ("(A) " if r == 0 and c == 0 else "") + title)
-        ax = fig.add_subplot(gs[r, 2])
-        if samples:
-            rec, arr = samples[0]
-            draw_true(ax, scene)
-            ax.plot(arr["pos"][:, 0], arr["pos"][:, 1], color=TRAJ, lw=0.5, alpha=0.8)
-            if len(arr["contacts"]):
-                ax.plot(arr["contacts"][:, 0], arr["contacts"][:, 1], ".", color="k", ms=1.5)
-            cov = rec["row"]["coverage"]
-            style_axes(
-                ax, scene, ("(B) " if r == 0 else "") + f"{name}, trial {rec['row']['trial']}: coverage {cov:.2f}"
-            )
-        else:
-            style_axes(ax, scene, f"{name}: no trial")
+            im = _draw_sample(ax, scene, name, samples[c] if c < len(samples) else None, r == 0 and c == 0, im)
+        _draw_path(fig.add_subplot(gs[r, 2]), scene, name, samples, r == 0)
     if im is not None:
         fig.colorbar(im, ax=fig.axes[: 3 * nrow], shrink=0.6, pad=0.01, label="P(contact | x)")
+    _draw_detections(fig.add_subplot(gs[nrow, :]), scene, controllers, data, duration)
+    fig.suptitle(f"{scene.name}: {', '.join(controllers)}, {trials} random starts, {duration:g} s", fontsize=10)
+    if path is not None:
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    return fig
 
-    ax = fig.add_subplot(gs[nrow, :])
+
+def _draw_sample(ax: plt.Axes, scene: Scene, name: str, sample: tuple[dict, dict] | None, first: bool, im: Any) -> Any:
+    """Panel (A) of one trial ``sample``: final posterior, estimate, true shapes and start; ``first``
+    labels it (A). Returns the posterior's image, or ``im`` when there is no trial to draw."""
+    if sample is not None:
+        rec, arr = sample
+        tg = Grid(scene.bounds, tuple(int(s) for s in arr["target_grid"]))
+        im = draw_posterior(ax, arr["P"], tg)
+        draw_true(ax, scene)
+        draw_estimate(ax, arr["mask"], tg)
+        ax.plot(*arr["pos"][0], "s", color=TRAJ, ms=6, mec="k", mew=0.5)
+        row = rec["row"]
+        found = f"{row['n_detected']}/{len(scene.objects)} found"
+        title = f"{name}, trial {row['trial']}: {found}, IoU {row['iou']:.2f}"
+    else:
+        title = f"{name}: no trial"
+    style_axes(ax, scene, ("(A) " if first else "") + title)
+    return im
+
+
+def _draw_path(ax: plt.Axes, scene: Scene, name: str, samples: list[tuple[dict, dict]], first: bool) -> None:
+    """Panel (B): the probe's path and contacts over the first of ``samples``; ``first`` labels it (B)."""
+    if samples:
+        rec, arr = samples[0]
+        draw_true(ax, scene)
+        ax.plot(arr["pos"][:, 0], arr["pos"][:, 1], color=TRAJ, lw=0.5, alpha=0.8)
+        if len(arr["contacts"]):
+            ax.plot(arr["contacts"][:, 0], arr["contacts"][:, 1], ".", color="k", ms=1.5)
+        cov = rec["row"]["coverage"]
+        style_axes(ax, scene, ("(B) " if first else "") + f"{name}, trial {rec['row']['trial']}: coverage {cov:.2f}")
+    else:
+        style_axes(ax, scene, f"{name}: no trial")
+
+
+def _draw_detections(
+    ax: plt.Axes,
+    scene: Scene,
+    controllers: Sequence[str],
+    data: dict[str, list[tuple[dict, dict]]],
+    duration: float,
+) -> None:
+    """Panel (C): objects detected over time per controller across its trials, median and range."""
     t = np.linspace(0.0, duration, 801)
     for k, name in enumerate(controllers):
         dets = [rec["metrics"]["detection_times"] for rec, _ in data[name]]
@@ -129,8 +153,3 @@ def plot_compare(
     ax.set_title("(C) objects detected over time across trials", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
-    fig.suptitle(f"{scene.name}: {', '.join(controllers)}, {trials} random starts, {duration:g} s", fontsize=10)
-    if path is not None:
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-    return fig

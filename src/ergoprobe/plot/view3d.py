@@ -208,12 +208,10 @@ def plot_view3d(result: RunResult, path: str | Path | None = None):
     path
         Where to write the PNG; the figure is returned either way.
     """
-    from matplotlib.lines import Line2D
-
     scene = scene_of(result.config)
     if scene.dim != 3:
         raise ValueError("plot_view3d draws 3D runs; use ergoprobe.plot.summary for 2D")
-    a, m = result.arrays, result.metrics
+    a = result.arrays
     field, grid = estimate_field(result)
     mask = np.asarray(a["est_mask"], dtype=bool)
     pos = a["x"][:, :3]
@@ -236,7 +234,18 @@ def plot_view3d(result: RunResult, path: str | Path | None = None):
     if len(contacts):
         ax.scatter(contacts[:, 0], contacts[:, 1], contacts[:, 2], s=4, c="k", depthshade=False)
     _style3d(ax, scene, f"estimate P(contact | x) >= {_level(result):.2f} (orange), contacts (black)")
-    ax = fig.add_subplot(gs[0, 2])
+    _draw_over_time(fig.add_subplot(gs[0, 2]), result)
+    _draw_slices(fig, gs, scene, field, mask, grid)
+    fig.suptitle(_suptitle(result, scene.name), fontsize=10)
+    if path is not None:
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+    return fig
+
+
+def _draw_over_time(ax: Any, result: RunResult) -> None:
+    """The volume IoU and Gamma over time, with the first contact."""
+    a, m = result.arrays, result.metrics
     ax.plot(a["snap_t"], a["snap_iou"], color="tab:blue", lw=1.5, label="volume IoU")
     ax.set_ylim(0, 1)
     ax.set_xlabel("time [s]")
@@ -251,6 +260,13 @@ def plot_view3d(result: RunResult, path: str | Path | None = None):
     lines = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
     ax.legend(lines, [ln.get_label() for ln in lines], loc="center right", fontsize=8)
     ax.set_title("estimate over time", fontsize=9)
+
+
+def _draw_slices(fig: Any, gs: Any, scene: Scene, field: np.ndarray, mask: np.ndarray, grid: Grid) -> None:
+    """The bottom row: the posterior on three axis-aligned planes through the objects' centre,
+    with a legend of the boundaries and the posterior's colour bar."""
+    from matplotlib.lines import Line2D
+
     centre = objects_centre(scene)
     im = None
     for col, axis in enumerate((2, 1, 0)):
@@ -263,22 +279,22 @@ def plot_view3d(result: RunResult, path: str | Path | None = None):
     fig.axes[-1].legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.85)
     if im is not None:
         fig.colorbar(im, ax=fig.axes[-3:], shrink=0.8, pad=0.01, label="P(contact | x)")
+
+
+def _suptitle(result: RunResult, name: str) -> str:
+    """The figure's title: the run's volume metrics, torus hole, contacts and duration."""
+    m = result.metrics
     hole = m.get("torus_holes")
     extra = ""
     if hole:
         h = hole[0]
         extra = f", hole {'open' if h['hole_open'] else 'closed'} (P at centre {h['P_centre']:.2f})"
-    fig.suptitle(
-        f"{scene.name}: volume IoU {m.get('volume_iou', m.get('iou', np.nan)):.3f}, volume error "
+    return (
+        f"{name}: volume IoU {m.get('volume_iou', m.get('iou', np.nan)):.3f}, volume error "
         f"{100 * m.get('volume_error', m.get('area_error', np.nan)):.1f} %, mean surface distance "
         f"{m.get('surface_distance_mean', np.nan):.3f}{extra}; {m.get('n_contacts', 0)} contacts in "
-        f"{m.get('n_samples', 0)} samples over {float(result.config['run']['duration']):g} s",
-        fontsize=10,
+        f"{m.get('n_samples', 0)} samples over {float(result.config['run']['duration']):g} s"
     )
-    if path is not None:
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-    return fig
 
 
 # -- the HTML ------------------------------------------------------------------------------------
