@@ -18,10 +18,8 @@ def test_a_block_is_replaced_by_the_table_its_command_prints():
     text = "intro\n<!-- generated: fake --flag -->\n| old | 1 |\n<!-- end generated -->\nafter\n"
     out, ran = gen_docs.regenerate(text, runner=lambda cmd: f"noise\n| a | b |\n|---|---|\n| {cmd} | 2 |\nbye\n")
     assert ran == ["fake --flag"]
-    assert (
-        out
-        == "intro\n<!-- generated: fake --flag -->\n| a | b |\n|---|---|\n| fake --flag | 2 |\n<!-- end generated -->\nafter\n"
-    )
+    table = "| a | b |\n|---|---|\n| fake --flag | 2 |\n"
+    assert out == f"intro\n<!-- generated: fake --flag -->\n{table}<!-- end generated -->\nafter\n"
     same, ran = gen_docs.regenerate(text, runner=lambda cmd: "", only="other")
     assert same == text and ran == []
     with pytest.raises(ValueError, match="no Markdown table"):
