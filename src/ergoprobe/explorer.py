@@ -200,16 +200,19 @@ class Explorer:
         n, x = self.dim, reading.x
         self._impulse = None
         if self._prev_x is not None and self._last_u is not None:
+            if not reading.blocked.any():  # only a blocked step needs the plan
+                self._prev_x = x  # a reading's arrays are read only: no copy needed
+                return
             planned = self.dynamics.step(self._prev_x, self._last_u, self.dt)
             self._motion = planned[:n] - self._prev_x[:n]
             self._impulse = planned[n : 2 * n] - x[n : 2 * n] if len(x) >= 2 * n else planned[:n] - x[:n]
         elif self._anchor is None:
-            self._anchor = np.array(x[:n], dtype=float)
+            self._anchor = x[:n]
         else:
             d = x[:n] - self._anchor
             if float(np.linalg.norm(d)) >= max(self.blocked_depth, 1e-12):
-                self._motion, self._anchor = d, np.array(x[:n], dtype=float)
-        self._prev_x = np.array(x, dtype=float)
+                self._motion, self._anchor = d, x[:n]
+        self._prev_x = x
 
     def _take_point(self, reading: Reading, i: int) -> None:
         """One sensing point: the blocked-motion sample, then the reading itself."""
