@@ -137,6 +137,8 @@ def test_arm_config_rejects_bad_values() -> None:
         ArmConfig(force_on=1.0, force_off=2.0)
     with pytest.raises(ConfigError, match=r"arm\.control_rate"):
         ArmConfig(control_rate=300.0)
+    with pytest.raises(ConfigError, match=r"arm\.model_rate"):
+        ArmConfig(model_rate=300.0)
     with pytest.raises(ConfigError, match=r"arm\.center"):
         config_from_dict({"arm": {"center": [0.5]}})
     with pytest.raises(ConfigError, match=r"arm\.workspace"):
@@ -248,8 +250,8 @@ def test_same_seed_same_run_and_the_estimate_on_several_starts() -> None:
     a = simulate(circle, cfg, seed=0)
     b = simulate(circle, cfg, seed=0)
     np.testing.assert_array_equal(a.arrays["x"], b.arrays["x"])
-    ious = [a.metrics["iou"]] + [simulate(circle, cfg, seed=s).metrics["iou"] for s in (1,)]
-    assert min(ious) > 0.75, ious
+    ious = [a.metrics["iou"]] + [simulate(circle, cfg, seed=s).metrics["iou"] for s in (1, 2)]
+    assert np.median(ious) > 0.85 and min(ious) > 0.7, ious
     assert a.metrics["contact_detection"]["recall"] >= 0.9
     assert a.metrics["real_time_factor"] > 0
 
@@ -300,6 +302,84 @@ def test_task_torque_is_operational_space_control(arm: Arm) -> None:
     np.testing.assert_allclose(J @ Minv @ (np.eye(7) - J.T @ Jbar.T), 0.0, atol=1e-9)
 
 
+def _moving_state(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
+    """A measured joint state away from the rest posture, moving."""
+    rng = np.random.default_rng(5)
+    return arm.q_nominal + 0.05 * rng.normal(size=7), 0.3 * rng.normal(size=7)
+
+
+def test_task_model_is_task_torque_at_its_state(arm: Arm) -> None:
+    from ergoprobe.worlds.arm.control import task_torque
+
+    q, qd = _moving_state(arm)
+    tm = arm._task_model(q, qd)
+    st = arm.robot.evaluate(q, qd)
+    rng = np.random.default_rng(6)
+    a, F = rng.normal(size=6), rng.normal(size=3)
+    g = arm.gains
+    qdd_null = g.kp_null * (arm.q_nominal - q) - g.kd_null * qd
+    ref = task_torque(st.M, st.c, st.J, st.MinvJt, a, F, qdd_null, g.damping)
+    Bz = tm.B @ np.r_[np.zeros(7), qd]
+    unclipped = tm.T @ np.r_[a, F] + tm.tau0 + Bz[19:26]
+    np.testing.assert_allclose(np.clip(unclipped, -TORQUE_LIMIT, TORQUE_LIMIT), ref, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(Bz[:7], st.M @ qd, atol=1e-12)  # momentum
+    np.testing.assert_allclose(Bz[13:19], st.J @ qd, atol=1e-12)  # tip twist
+    np.testing.assert_allclose(np.asarray(tm.c0) + Bz[26:], st.c, atol=1e-12)  # bias with damping
+    np.testing.assert_allclose(tm.G @ (st.J[:3].T @ F), F, atol=1e-10)  # pinv(J^T)
+
+
+def test_task_model_pose_is_first_order_in_the_joint_change(arm: Arm) -> None:
+    from ergoprobe.worlds.arm.control import orientation_error
+
+    q, qd = _moving_state(arm)
+    tm = arm._task_model(q, qd)
+    step = np.random.default_rng(7).normal(size=7)
+    errs = []
+    for eps in (1e-3, 5e-4):
+        dq = eps * step
+        p, R, _ = arm.robot.pose(q + dq)
+        Jdq = (tm.B @ np.r_[dq, np.zeros(7)])[7:13]
+        e_lin = np.asarray(tm.e0) + Jdq[3:]
+        errs.append(
+            (np.linalg.norm(np.asarray(tm.p0) + Jdq[:3] - p), np.linalg.norm(e_lin - orientation_error(R, arm.R_d)))
+        )
+    for fine, coarse in zip(errs[1], errs[0], strict=True):  # halving dq quarters the error: second order
+        assert 3.0 < coarse / fine < 5.0
+
+
+def test_the_model_loop_rate_changes_little(arm: Arm) -> None:
+    # the servo between model updates against the model evaluated at every update
+    paths = []
+    for rate in (100.0, 500.0):
+        w = Arm(_far_scene(), RunConfig(world="arm", arm=ArmConfig(model_rate=rate)))
+        r = w.reset(0)
+        xs = []
+        for k in range(300):  # a fast circle over the free table (0.9 units/s), tracked by feedback
+            goal = 0.5 + 0.25 * np.array([np.cos(3.6 * k * w.dt), np.sin(3.6 * k * w.dt)])
+            r = w.step(np.clip(30.0 * (goal - r.x[:2]) - 8.0 * r.x[2:], -8.0, 8.0))
+            xs.append(r.info["x"][:2])
+        paths.append(np.array(xs))
+        assert w.evaluation()["contact_detection"]["false_positives"] == 0
+    assert np.abs(paths[0] - paths[1]).max() * arm.map.scale < 5e-4  # metres
+
+
+def test_observer_momentum_form_is_the_observer(arm: Arm) -> None:
+    rng = np.random.default_rng(8)
+    a, b = MomentumObserver(60.0, 0.002), MomentumObserver(60.0, 0.002)
+    M0 = np.eye(3) + 0.1 * np.ones((3, 3))
+    a.reset(M0, np.ones(3))
+    b.reset(M0, np.ones(3))
+    M_prev = M0
+    for _ in range(20):
+        M = M0 + 0.01 * rng.normal(size=(3, 3))
+        M = M + M.T
+        qd, c, tau = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+        ra = a.update(M, qd, c, tau)
+        rb = b.update_momentum((M @ qd).tolist(), (M_prev @ qd).tolist(), (tau - c).tolist())
+        M_prev = M
+        np.testing.assert_allclose(ra, rb, rtol=1e-12, atol=1e-12)
+
+
 def test_erode_shrinks_discs_by_the_radius() -> None:
     from ergoprobe.explorer import erode
     from ergoprobe.grid import Grid
@@ -339,7 +419,8 @@ def test_the_live_view_follows_an_arm_run() -> None:
     scene, cfg = load_scene("square"), RunConfig(world="arm", duration=1.5)
     view = LiveView(scene)  # off screen (Agg)
     hook = LiveHook(view, cfg.steps, frame_s=0.0, share=0.0)
-    res = simulate(scene, cfg, seed=0, on_tick=lambda k, ex, rec: hook(k, ex, rec) if k % 25 == 0 else None)
+    last = cfg.steps - 1
+    res = simulate(scene, cfg, seed=0, on_tick=lambda k, ex, rec: hook(k, ex, rec) if k % 25 == 0 or k == last else None)
     assert hook.frames >= 5
     assert len(view.hits.get_offsets()) == np.count_nonzero(res.arrays["y"] == 1) > 0
     np.testing.assert_array_equal(res.arrays["x"], simulate(scene, cfg, seed=0).arrays["x"])

@@ -67,11 +67,11 @@ class Reading:
         labels, blocked = np.asarray(self.labels), np.asarray(self.blocked)
         if labels.shape != (k,) or blocked.shape != (k,):
             raise ValueError(f"Reading.labels and .blocked must be ({k},), got {labels.shape} and {blocked.shape}")
-        if labels.dtype.kind not in "iu" or not ((labels >= NO_READING) & (labels <= 1)).all():
+        if labels.dtype.kind not in "iu" or not _VALID_LABELS.issuperset(labels.tolist()):
             raise ValueError(f"Reading.labels must be integers in {{-1, 0, 1}}, got {labels}")
         if blocked.dtype != np.bool_:
             raise ValueError(f"Reading.blocked must be bool, got {blocked.dtype}")
-        if not (math.isfinite(self.t) and np.isfinite(x).all() and np.isfinite(points).all()):
+        if not (math.isfinite(self.t) and _all_finite(x) and _all_finite(points)):
             raise ValueError(f"Reading at t={self.t} holds a non-finite time, state or position")
         object.__setattr__(self, "t", float(self.t))
         object.__setattr__(self, "x", x)
@@ -100,14 +100,35 @@ def _frozen(a: Any, dtype: type) -> np.ndarray:
     return out
 
 
+#: The values ``Reading.labels`` may hold.
+_VALID_LABELS = frozenset((NO_READING, 0, 1))
+
+#: Readings with at most this many numbers are checked in plain Python: a reading is made
+#: every control tick, and for a handful of numbers that is several times cheaper than
+#: numpy's reductions.
+_SMALL = 64
+
+
+def _all_finite(a: np.ndarray) -> bool:
+    """Whether every entry of the float array ``a`` is finite."""
+    if a.size <= _SMALL:
+        return all(map(math.isfinite, a.ravel().tolist()))
+    return bool(np.isfinite(a).all())
+
+
 def _check_normal(normal: Any, k: int, n: int) -> np.ndarray:
     """``(k, n)`` rows of unit length or zero (no normal at that point), read only."""
     nrm = _frozen(normal, float)
-    if nrm.shape != (k, n) or not np.isfinite(nrm).all():
+    if nrm.shape != (k, n) or not _all_finite(nrm):
         raise ValueError(f"Reading.normal must be finite ({k}, {n}) or None, got shape {nrm.shape}")
-    length = np.sqrt((nrm * nrm).sum(axis=1))
-    if not ((length == 0.0) | (np.abs(length - 1.0) <= 1e-6)).all():
-        raise ValueError(f"Reading.normal rows must have unit length (or be zero), got lengths {length}")
+    if nrm.size <= _SMALL:
+        length = [math.sqrt(sum(v * v for v in row)) for row in nrm.tolist()]
+        ok = all(v == 0.0 or abs(v - 1.0) <= 1e-6 for v in length)
+    else:
+        length = np.sqrt((nrm * nrm).sum(axis=1))
+        ok = bool(((length == 0.0) | (np.abs(length - 1.0) <= 1e-6)).all())
+    if not ok:
+        raise ValueError(f"Reading.normal rows must have unit length (or be zero), got lengths {np.round(length, 6)}")
     return nrm
 
 
@@ -156,6 +177,6 @@ def check_control(u: Any, n_u: int) -> Vector:
     u = np.asarray(u, dtype=float)
     if u.shape != (n_u,):
         raise ValueError(f"a control must have shape ({n_u},), got {u.shape}")
-    if not np.all(np.isfinite(u)):
+    if not _all_finite(u):
         raise ValueError(f"a control must be finite, got {u}")
     return u

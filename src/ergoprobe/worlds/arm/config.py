@@ -19,6 +19,7 @@ _POSITIVE = (
     "tip_height",
     "physics_dt",
     "control_rate",
+    "model_rate",
     "observer_gain",
     "force_on",
     "force_off",
@@ -56,6 +57,12 @@ class ArmConfig:
         between updates): a whole number of physics steps, and of updates per control
         period ``dt``. At 200 Hz (half the cost) free motion raises false contacts and the
         contact normal loses accuracy (docs/arm.md).
+    model_rate
+        Rate at which the controller re-evaluates the robot's model (mass matrix, bias
+        torques, Jacobian, task-space inertia) at the measured joints, Hz; in between the
+        servo uses it linearised (the usual split between a model loop and a servo loop).
+        It must divide ``control_rate``; ``model_rate = control_rate`` re-evaluates it every
+        update (docs/arm.md compares the two).
     joint_noise, velocity_noise
         Standard deviation of the measured joint angles and velocities (white).
     torque_noise
@@ -89,6 +96,7 @@ class ArmConfig:
     tip_radius: float = 0.005
     physics_dt: float = 0.001
     control_rate: float = 500.0
+    model_rate: float = 100.0
     joint_noise: float = 2e-4
     velocity_noise: float = 2e-3
     torque_noise: float = 0.2
@@ -133,6 +141,12 @@ class ArmConfig:
             raise ConfigError(
                 f"must divide 1 / arm.physics_dt = {1 / self.physics_dt:g} Hz, got {self.control_rate}",
                 key="arm.control_rate",
+            )
+        per = self.control_rate / self.model_rate
+        if per < 1 - 1e-9 or abs(per - round(per)) > 1e-6:
+            raise ConfigError(
+                f"must divide arm.control_rate = {self.control_rate:g} Hz, got {self.model_rate}",
+                key="arm.model_rate",
             )
 
     @property

@@ -9,12 +9,16 @@ Depends on numpy; the model quantities (``M``, ``c``, ``J``) come from
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.linalg.lapack import dposv
 
 from ergoprobe._types import Array, Vector
 from ergoprobe.worlds.arm.kinematics import TORQUE_LIMIT
+
+if TYPE_CHECKING:
+    from ergoprobe.worlds.arm.world import ModelState
 
 
 @dataclass(frozen=True)
@@ -69,11 +73,92 @@ def task_torque(
     Minv_Jt = np.linalg.solve(M, J.T) if MinvJt is None else MinvJt
     A = J @ Minv_Jt
     A.flat[:: A.shape[0] + 1] += damping**2
-    tau_null = M @ qdd_null
-    # Lambda (a - J M^-1 tau_null): the null-space term (I - J^T Jbar^T) tau_null with Jbar^T = Lambda J M^-1
-    _, wrench, info = dposv(A, a_task - Minv_Jt.T @ tau_null)
+    # Lambda (a - J M^-1 tau_null) with tau_null = M qdd_null, that is Lambda (a - J qdd_null):
+    # the null-space term (I - J^T Jbar^T) tau_null with Jbar^T = Lambda J M^-1
+    _, wrench, info = dposv(A, a_task - J @ qdd_null)
     if info != 0:  # not positive definite (cannot happen with damping > 0): solve it plainly
-        wrench = np.linalg.solve(A, a_task - Minv_Jt.T @ tau_null)
+        wrench = np.linalg.solve(A, a_task - J @ qdd_null)
     wrench[:3] += F_tip
-    tau = J.T @ wrench + tau_null + c
-    return np.minimum(np.maximum(tau, -TORQUE_LIMIT), TORQUE_LIMIT)
+    tau = J.T @ wrench
+    tau += M @ qdd_null
+    tau += c
+    return np.minimum(np.maximum(tau, -TORQUE_LIMIT, out=tau), TORQUE_LIMIT, out=tau)
+
+
+
+@dataclass(frozen=True)
+class TaskModel:
+    """The arm's model frozen at one measured joint state ``q0``, as the linear maps the
+    servo applies between model updates (the model is updated at ``arm.model_rate``, the
+    servo at ``arm.control_rate``; :func:`task_model` builds it).
+
+    With ``dq = q - q0`` and ``z = [dq; qd]`` ``(2n,)``, one product ``B z`` gives, in this
+    order: the momentum ``M qd`` ``(n)``; the tip's displacement ``J_pos dq`` and the change
+    of the orientation error ``-L J_rot dq`` ``(6)``, ``L = (tr(E0) I - E0^T) / 2`` with
+    ``E0 = R_d R0^T`` (first order: the model is refreshed long before the second-order
+    terms, about ``|dq|^2``, reach the encoders' noise); the tip twist ``J qd`` ``(6)``; the
+    posture and damping torque ``-kp_null N dq + (D - kd_null N) qd`` ``(n)``; the joint damping
+    ``D qd`` ``(n)``. The operational-space torque of :func:`task_torque` with the posture
+    ``qdd_null = kp_null (q_n - q) - kd_null qd`` is then, before the torque limits::
+
+        tau = T [a_task; F_tip] + tau0 + (-kp_null N dq + (D - kd_null N) qd)
+
+    with ``T = [J^T Lambda | J_pos^T]``, ``N = M - J^T Lambda J`` and
+    ``tau0 = c0 + kp_null N (q_n - q0)`` (``c0``: the bias torques without joint damping).
+
+    Attributes
+    ----------
+    q0 : (n,) the joint state the model is evaluated at.
+    B : (3 n + 12, 2 n) the product above.  T : (n, 9) task torque map.
+    tau0, c0 : lists of n floats.
+    G : (3, n) ``pinv(J_pos^T)``: the tip force that explains a joint residual.
+    p0 : (3,) tip position.  e0 : (3,) orientation error to the held orientation.
+    """
+
+    q0: Array
+    B: Array
+    T: Array
+    tau0: list[float]
+    c0: list[float]
+    G: Array
+    p0: tuple[float, ...]
+    e0: tuple[float, ...]
+
+
+def task_model(
+    st: ModelState, c0: Vector, damping: Vector, q0: Vector, q_nominal: Vector, R_d: Array, gains: Gains
+) -> TaskModel:
+    """:class:`TaskModel` of the model state ``st`` at ``q0`` ``(n,)``: ``c0`` ``(n,)`` its
+    bias torques without the joint damping ``damping`` ``(n,)``, ``R_d`` the held flange
+    orientation."""
+    J, M = st.J, st.M
+    n = M.shape[0]
+    A = J @ st.MinvJt
+    A.flat[:: A.shape[0] + 1] += gains.damping**2
+    _, Lam, info = dposv(A, np.eye(A.shape[0]))
+    if info != 0:  # not positive definite (cannot happen with damping > 0)
+        Lam = np.linalg.inv(A)
+    P = J.T @ Lam
+    N = M - P @ J
+    D = np.diag(damping)
+    B = np.zeros((3 * n + 12, 2 * n))
+    B[:n, n:] = M
+    B[n : n + 3, :n] = J[:3]
+    # e(R) with R = exp(w^) R0: de = -L w, L = (tr(E0) I - E0^T) / 2, E0 = R_d R0^T
+    E0 = R_d @ st.R.T
+    B[n + 3 : n + 6, :n] = -0.5 * (np.trace(E0) * np.eye(3) - E0.T) @ J[3:]
+    B[n + 6 : n + 12, n:] = J
+    B[n + 12 : 2 * n + 12, :n] = -gains.kp_null * N
+    B[n + 12 : 2 * n + 12, n:] = D - gains.kd_null * N
+    B[2 * n + 12 :, n:] = D
+    J_pos = J[:3]
+    return TaskModel(
+        q0=np.array(q0, dtype=float),
+        B=B,
+        T=np.hstack([P, J_pos.T]),
+        tau0=(c0 + gains.kp_null * (N @ (q_nominal - q0))).tolist(),
+        c0=np.asarray(c0, dtype=float).tolist(),
+        G=np.linalg.solve(J_pos @ J_pos.T, J_pos),
+        p0=tuple(st.p.tolist()),
+        e0=tuple(orientation_error(st.R, R_d).tolist()),
+    )

@@ -35,30 +35,45 @@ class MomentumObserver:
     def __init__(self, gain: float, dt: float):
         self.gain = gain
         self.dt = dt
-        self.r: Vector | None = None
+        self.r: list[float] | None = None
 
     def reset(self, M: Array, qd: Vector) -> None:
         """Start from the momentum ``M qd`` with zero residual."""
-        self._p0 = M @ qd
-        self._integral = np.zeros_like(qd)
-        self._M_prev = M.copy()
-        self.r = np.zeros_like(qd)
+        self._s = (M @ qd).tolist()  # p_0 + the integral
+        self._M_prev = np.array(M, dtype=float)
+        self.r = [0.0] * len(self._s)
 
-    def update(self, M: Array, qd: Vector, c: Vector, tau: Vector) -> Vector:
-        """One sample: mass matrix ``M`` ``(n, n)``, velocity ``qd``, bias ``c`` and torque ``tau`` ``(n,)``."""
+    def update(self, M: Array, qd: Vector, c: Vector | list[float], tau: Vector | list[float]) -> list[float]:
+        """One sample: mass matrix ``M`` ``(n, n)``, velocity ``qd``, bias ``c`` and torque ``tau`` ``(n,)``;
+        the residual ``r`` ``(n,)``."""
         if self.r is None:
             raise RuntimeError("MomentumObserver.update before reset")
-        M_dot = (M - self._M_prev) / self.dt
-        self._M_prev = M.copy()
-        # integral of (tau - c + Mdot qd + r) dt
-        self._integral += (tau - c + M_dot @ qd + self.r) * self.dt
-        # r = K_O (p - p_0 - integral)
-        self.r = self.gain * (M @ qd - self._p0 - self._integral)
+        p, p_prev = (M @ qd).tolist(), (self._M_prev @ qd).tolist()
+        np.copyto(self._M_prev, M)
+        net = (np.asarray(tau, float) - np.asarray(c, float)).tolist()
+        return self.update_momentum(p, p_prev, net)
+
+    def update_momentum(self, p: list[float], p_prev: list[float], net: list[float]) -> list[float]:
+        """:meth:`update` from the momentum ``p = M qd``, ``p_prev = M_prev qd`` (``M_prev``:
+        the mass matrix of the previous sample) and ``net = tau - c`` where the caller has
+        them.
+
+        With ``Mdot dt = M - M_prev`` the integral's step is
+        ``(tau - c + r) dt + p - p_prev``, kept with ``p_0`` in one sum ``s``. It runs at
+        the control rate: the ``n``-vectors are plain floats.
+        """
+        if self.r is None:
+            raise RuntimeError("MomentumObserver.update before reset")
+        dt, K = self.dt, self.gain
+        self._s = s = [
+            si + (ni + ri) * dt + pi - qi for si, ni, ri, pi, qi in zip(self._s, net, self.r, p, p_prev, strict=True)
+        ]
+        self.r = [K * (pi - si) for pi, si in zip(p, s, strict=True)]
         return self.r
 
 
-def contact_force(J_pos: Array, r: Vector) -> Vector:
-    """``(3,)`` force at the tip that explains the residual: the least-squares ``F`` of ``J^T F = r``
+def contact_force(J_pos: Array, r: Vector | list[float]) -> tuple[float, float, float]:
+    """The force ``(3,)`` at the tip that explains the residual: the least-squares ``F`` of ``J^T F = r``
     (``F = pinv(J^T) r = (J J^T)^-1 J r``) for the position Jacobian ``J_pos`` ``(3, n)``."""
     (a, b, c), (_, d, e), (_, _, f) = (J_pos @ J_pos.T).tolist()
     g0, g1, g2 = (J_pos @ r).tolist()
@@ -66,7 +81,7 @@ def contact_force(J_pos: Array, r: Vector) -> Vector:
     A, B, C = d * f - e * e, c * e - b * f, b * e - c * d
     D, E, F = a * f - c * c, b * c - a * e, a * d - b * b
     det = a * A + b * B + c * C
-    return np.array([A * g0 + B * g1 + C * g2, B * g0 + D * g1 + E * g2, C * g0 + E * g1 + F * g2]) / det
+    return (A * g0 + B * g1 + C * g2) / det, (B * g0 + D * g1 + E * g2) / det, (C * g0 + E * g1 + F * g2) / det
 
 
 class ContactDetector:

@@ -23,11 +23,11 @@ from ergoprobe.dynamics import DoubleIntegrator
 from ergoprobe.errors import ConfigError
 from ergoprobe.world.scene import Scene
 from ergoprobe.worlds.arm.config import ArmConfig
-from ergoprobe.worlds.arm.control import Gains, orientation_error, task_torque
+from ergoprobe.worlds.arm.control import Gains, TaskModel, orientation_error, task_model
 from ergoprobe.worlds.arm.evaluate import detection_metrics
-from ergoprobe.worlds.arm.kinematics import JOINT_RANGE, UNTUCKED
+from ergoprobe.worlds.arm.kinematics import JOINT_RANGE, TORQUE_LIMIT, UNTUCKED
 from ergoprobe.worlds.arm.mjcf import TableMap, object_of_geom, scene_xml
-from ergoprobe.worlds.arm.observer import ContactDetector, MomentumObserver, contact_force
+from ergoprobe.worlds.arm.observer import ContactDetector, MomentumObserver
 from ergoprobe.worlds.base import Reading, check_control
 
 if TYPE_CHECKING:
@@ -55,8 +55,10 @@ class ModelState:
     M : (7, 7) mass matrix.  c : (7,) bias torques (Coriolis, gravity, joint damping).
     J : (6, 7) tip Jacobian, position rows first.  MinvJt : (7, 6) ``M^-1 J^T``.
     p : (3,) tip position.  R : (3, 3) flange orientation.
+    MJ : (13, 7) ``[M; J]`` (``M`` and ``J`` are views of it).
     """
 
+    MJ: Array
     M: Array
     c: Vector
     J: Array
@@ -75,8 +77,8 @@ class RobotModel:
         self.tip = model.site("tip").id
         self.flange = model.site("flange").id
         self.damping = np.asarray(model.dof_damping)
-        self._M = np.zeros((model.nv, model.nv))
-        self._jac = np.zeros((6, model.nv))
+        self._MJ = np.zeros((model.nv + 6, model.nv))
+        self._M, self._jac = self._MJ[: model.nv], self._MJ[model.nv :]
         self._c = np.zeros(model.nv)
         self._MinvJ = np.zeros((6, model.nv))
 
@@ -101,7 +103,7 @@ class RobotModel:
         mj.mj_solveM(m, d, self._MinvJ, self._jac)  # rows: M^-1 J_i, with MuJoCo's factorisation
         c = self._c + self.damping * qd
         R = d.site_xmat[self.flange].reshape(3, 3)
-        return ModelState(self._M, c, self._jac, self._MinvJ.T, d.site_xpos[self.tip], R)
+        return ModelState(self._MJ, self._M, c, self._jac, self._MinvJ.T, d.site_xpos[self.tip], R)
 
     def pose(self, q: Vector) -> tuple[Vector, Array, Array]:
         """Tip position ``(3,)``, flange orientation ``(3, 3)`` and tip Jacobian ``(6, 7)`` at ``q``."""
@@ -132,17 +134,24 @@ def _leash(ref: list[float], px: float, py: float, vx: float, vy: float) -> None
     """Keep the reference ``[x, y, vx, vy]`` within ``LEASH`` of the probe: where the motion
     is blocked the reference runs ahead and the push grows (so a contact builds force and is
     felt), but only up to a bounded force."""
-    for i, (cx, cy), lim in ((0, (px, py), LEASH[0]), (2, (vx, vy), LEASH[1])):
-        ex, ey = ref[i] - cx, ref[i + 1] - cy
-        n = math.hypot(ex, ey)
-        if n > lim:
-            ref[i], ref[i + 1] = cx + ex * lim / n, cy + ey * lim / n
+    x, y, u, v = ref
+    n = math.hypot(x - px, y - py)
+    if n > LEASH[0]:
+        f = LEASH[0] / n
+        ref[0], ref[1] = px + (x - px) * f, py + (y - py) * f
+    n = math.hypot(u - vx, v - vy)
+    if n > LEASH[1]:
+        f = LEASH[1] / n
+        ref[2], ref[3] = vx + (u - vx) * f, vy + (v - vy) * f
 
 
 #: A contact reading is a surface contact (``blocked``) only while the tip is not retreating
 #: faster than this fraction of the back-off speed: the detector holds on for a few ticks
 #: after the tip leaves (the residual decays), and those readings lie outside the surface.
 PRESSING = 0.25
+
+#: The joint torque limits as floats (the servo's clip runs in plain floats).
+_LIMITS = TORQUE_LIMIT.tolist()
 
 #: Most the reference may lead the probe: position (m) and velocity (m/s). With the
 #: impedance gains this bounds the push into a blocked contact to about
@@ -194,9 +203,11 @@ class Arm:
         self.h = 1.0 / self.cfg.control_rate
         self.n_sub = int(round(config.dt / self.h))
         self.n_phys = int(round(self.h / self.cfg.physics_dt))
+        self.n_model = int(round(self.cfg.control_rate / self.cfg.model_rate))
         if self.n_sub < 1 or abs(self.n_sub * self.h - config.dt) > 1e-9:
             raise ConfigError(f"dt = {config.dt} must be a multiple of 1 / arm.control_rate = {self.h:g} s", key="dt")
         self.scene, self.map = scene, TableMap.of(scene, self.cfg)
+        self._origin = tuple(self.map.origin.tolist())
         self.dynamics = DoubleIntegrator(2)
         self.bounds, self.dim, self.n_u, self.dt = scene.bounds, 2, 2, config.dt
         #: the tip sphere's radius in scene units: readings are at its centre (the
@@ -223,6 +234,8 @@ class Arm:
             self.q_nominal = self.robot.inverse(c, self.R_d, UNTUCKED)
         except ValueError as exc:
             raise ConfigError(f"{exc}: move the table square within reach", key="arm.center") from None
+        #: ``[q - q0; qd]``: what the task model's ``B`` multiplies each update
+        self._z = np.zeros(14)
         lo, hi = self.map.to_table(self.bounds[:, 0]), self.map.to_table(self.bounds[:, 1])
         self._box = np.stack([lo + self.cfg.tip_radius, hi - self.cfg.tip_radius]).tolist()
 
@@ -233,16 +246,18 @@ class Arm:
         self._rng = np.random.default_rng(seed)
         cfg, mj, d = self.cfg, self.mj, self.data
         self._bias = self._rng.uniform(-1, 1, 7) * cfg.encoder_bias if cfg.noise else np.zeros(7)
+        self._noise_sd = np.repeat([cfg.joint_noise, cfg.velocity_noise, cfg.torque_noise], 7)
         start = np.array([*self.map.to_table(self.scene.start), cfg.tip_z])
         mj.mj_resetData(self.model, d)
         d.qpos[:] = self.robot.inverse(start, self.R_d, self.q_nominal)
         mj.mj_forward(self.model, d)
-        self._k, self._tau = 0, np.zeros(7)
+        self._k, self._tau = 0, [0.0] * 7
         self._backoff_until, self._normal, self._pressed = -1.0, (0.0, 0.0), None
-        q, qd = self._sense(np.zeros(21))
+        q, qd = self._sense(np.concatenate([self._bias, np.zeros(14)]))
         st = self.robot.evaluate(q, qd)
         self.observer = MomentumObserver(cfg.observer_gain, self.h)
         self.observer.reset(st.M, qd)
+        self._model, self._i = self._task_model(q, qd), 0
         self.detector = ContactDetector(cfg.force_on, cfg.force_off, cfg.baseline_tau, self.h)
         self._meas = (*st.p[:2].tolist(), *(st.J[:2] @ qd).tolist())  # measured x, y, vx, vy
         self._ref = list(self._meas)
@@ -254,9 +269,9 @@ class Arm:
         if self._rng is None:
             raise RuntimeError("Arm.step before reset(seed)")
         u = check_control(u, 2)
-        a_cmd = self.map.scale * u
         ref = self._ref
-        a_cmd = (float(a_cmd[0]), float(a_cmd[1]))
+        ux, uy = u.tolist()
+        a_cmd = (self.map.scale * ux, self.map.scale * uy)
         detected = False
         obj = -2
         self._pressed: tuple[float, float] | None = None
@@ -271,32 +286,49 @@ class Arm:
     # -- one physics step ------------------------------------------------------------------
 
     def _noise(self) -> Array:
-        """``(n_sub, 21)`` white noise of one tick: joint angles, velocities, torques."""
-        cfg = self.cfg
-        if not cfg.noise:
+        """``(n_sub, 21)`` measurement errors of one tick: joint angles (the encoder bias
+        plus white noise), velocities, torques."""
+        if not self.cfg.noise:
             return np.zeros((self.n_sub, 21))
-        sd = np.repeat([cfg.joint_noise, cfg.velocity_noise, cfg.torque_noise], 7)
-        return self._rng.normal(0.0, 1.0, (self.n_sub, 21)) * sd
+        out = self._rng.normal(0.0, 1.0, (self.n_sub, 21))
+        out *= self._noise_sd
+        out[:, :7] += self._bias
+        return out
 
     def _sense(self, noise: Vector) -> tuple[Vector, Vector]:
-        """Measured joint angles (biased, noisy encoders) and velocities; ``noise`` ``(21,)``."""
+        """Measured joint angles (biased, noisy encoders) and velocities; ``noise`` ``(21,)``
+        as from :meth:`_noise`."""
         d = self.data
-        return d.qpos + self._bias + noise[:7], d.qvel + noise[7:14]
+        return d.qpos + noise[:7], d.qvel + noise[7:14]
 
     def _substep(self, a_cmd: tuple[float, float], ref: list[float], noise: Vector) -> bool:
         """Sense, observe, react to contact, command torques, step MuJoCo to the next update.
 
         ``a_cmd`` is eSAC's acceleration (m/s^2); ``ref`` the probe's planar reference
-        ``[x, y, vx, vy]`` (metres, m/s), advanced in place (plain floats: 2-vectors cost
-        less as Python numbers than as arrays at this rate).
+        ``[x, y, vx, vy]`` (metres, m/s), advanced in place. The robot model is updated
+        every ``n_model`` updates (:class:`~ergoprobe.worlds.arm.control.TaskModel`); in
+        between the servo applies its linear maps to the measured joint state, in plain
+        floats where numpy's per-call cost would dominate.
         """
         cfg, g, h = self.cfg, self.gains, self.h
         q, qd = self._sense(noise)
-        st = self.robot.evaluate(q, qd)
-        r = self.observer.update(st.M, qd, st.c, self._tau + noise[14:])
-        F = contact_force(st.J[:3], r)
+        tm = self._model
+        refresh = self._i % self.n_model == 0
+        if refresh:
+            M_prev = tm.B[:7, 7:]
+            tm = self._model = self._task_model(q, qd)
+        self._i += 1
+        z = self._z
+        np.subtract(q, tm.q0, out=z[:7])
+        z[7:] = qd
+        Bz = (tm.B @ z).tolist()  # momentum, J dq, J qd, posture torque, damping torque
+        p = Bz[:7]
+        p_prev = (M_prev @ qd).tolist() if refresh else p
+        net = [a + b - c - d for a, b, c, d in zip(self._tau, noise[14:].tolist(), tm.c0, Bz[26:], strict=True)]
+        r = self.observer.update_momentum(p, p_prev, net)
+        fx, fy, _ = (tm.G @ r).tolist()
         was = self.detector.active
-        on = self.detector.update(F[0], F[1])
+        on = self.detector.update(fx, fy)
         t = self.data.time
         if on:
             fx, fy = self.detector.force
@@ -304,8 +336,8 @@ class Arm:
             self._normal = (fx / mag, fy / mag)  # the object pushes the tip outwards
             if not was:
                 self._backoff_until = t + cfg.backoff_time
-        vx, vy, vz, wx, wy, wz = (st.J @ qd).tolist()  # tip velocity, flange angular velocity
-        px, py, pz = st.p.tolist()
+        dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz = Bz[7:19]  # pose change; tip and flange velocities
+        px, py, pz = tm.p0[0] + dx, tm.p0[1] + dy, tm.p0[2] + dz
         if on and vx * self._normal[0] + vy * self._normal[1] < PRESSING * cfg.backoff_speed:
             self._pressed = (px, py)  # felt while not yet retreating: the tip is at the surface
         if was and not on:  # released: track from where the probe is
@@ -319,20 +351,25 @@ class Arm:
         ref[1] += ref[3] * h
         self._walls(ref)
         _leash(ref, px, py, vx, vy)
-        F_tip = np.array(
-            [g.k_xy * (ref[0] - px) + g.d_xy * (ref[2] - vx), g.k_xy * (ref[1] - py) + g.d_xy * (ref[3] - vy), 0.0]
-        )
-        ex, ey, ez = orientation_error(st.R, self.R_d).tolist()
-        kr, dr = g.kp_rot, g.kd_rot
-        a_task = np.array(
-            [ax, ay, g.kp_z * (cfg.tip_z - pz) - g.kd_z * vz, kr * ex - dr * wx, kr * ey - dr * wy, kr * ez - dr * wz]
-        )
-        qdd_null = g.kp_null * (self.q_nominal - q) - g.kd_null * qd
         self._meas = (px, py, vx, vy)
-        self._tau = task_torque(st.M, st.c, st.J, st.MinvJt, a_task, F_tip, qdd_null, g.damping)
+        F_tip = (g.k_xy * (ref[0] - px) + g.d_xy * (ref[2] - vx), g.k_xy * (ref[1] - py) + g.d_xy * (ref[3] - vy), 0.0)
+        ex, ey, ez = tm.e0[0] + rx, tm.e0[1] + ry, tm.e0[2] + rz
+        kr, dr = g.kp_rot, g.kd_rot
+        a_z = g.kp_z * (cfg.tip_z - pz) - g.kd_z * vz
+        v = [ax, ay, a_z, kr * ex - dr * wx, kr * ey - dr * wy, kr * ez - dr * wz, *F_tip]
+        self._tau = [
+            min(max(a + b + c, -lim), lim)
+            for a, b, c, lim in zip((tm.T @ v).tolist(), tm.tau0, Bz[19:26], _LIMITS, strict=True)
+        ]
         self.data.ctrl[:] = self._tau
         self.mj.mj_step(self.model, self.data, self.n_phys)
         return on
+
+    def _task_model(self, q: Vector, qd: Vector) -> TaskModel:
+        """The robot model at the measured joint state ``(q, qd)``."""
+        st = self.robot.evaluate(q, qd)
+        damping = self.robot.damping
+        return task_model(st, st.c - damping * qd, damping, q, self.q_nominal, self.R_d, self.gains)
 
     def _yield(self, ax: float, ay: float, ref: list[float], px: float, py: float, t: float) -> tuple[float, float]:
         """Stop pushing into a detected contact: no inward acceleration or reference
@@ -356,10 +393,10 @@ class Arm:
     def _walls(self, ref: list[float]) -> None:
         """Keep the reference inside the table square (the point probe's walls)."""
         (x0, y0), (x1, y1) = self._box
-        for i, lo, hi in ((0, x0, x1), (1, y0, y1)):
-            if not lo <= ref[i] <= hi:
-                ref[i] = min(max(ref[i], lo), hi)
-                ref[i + 2] = 0.0
+        if not x0 <= ref[0] <= x1:
+            ref[0], ref[2] = min(max(ref[0], x0), x1), 0.0
+        if not y0 <= ref[1] <= y1:
+            ref[1], ref[3] = min(max(ref[1], y0), y1), 0.0
 
     def _true_contact(self) -> int:
         """The object the tip touches in MuJoCo now (``-1``: the table or an arm part, ``-2``: nothing)."""
@@ -376,31 +413,32 @@ class Arm:
     def _reading(self, detected: bool, touched: bool, obj: int) -> Reading:
         """The reading after a tick, in scene units, and its truth."""
         d, tm = self.data, self.map
-        p_true = d.site_xpos[self.robot.tip]
+        p_true = d.site_xpos[self.robot.tip].tolist()
         self.mj.mj_jacSite(self.model, d, self._jac_true, None, self.robot.tip)
-        v_true = self._jac_true[:2] @ d.qvel
-        p_seen, v_seen = np.array(self._meas[:2]), np.array(self._meas[2:])
+        vx_true, vy_true = (self._jac_true[:2] @ d.qvel).tolist()
+        px, py, vx, vy = self._meas
         blocked = self._pressed is not None
-        point = np.array(self._pressed) if blocked else p_seen
+        cx, cy = self._pressed if blocked else (px, py)
         hit = touched and obj >= 0
         log = self._log
         log["true"].append(hit)
         log["detected"].append(detected)
-        log["ee_err"].append(math.hypot(p_seen[0] - p_true[0], p_seen[1] - p_true[1]))
+        log["ee_err"].append(math.hypot(px - p_true[0], py - p_true[1]))
         log["qpos"].append(d.qpos.astype(np.float32))
         s = 1.0 / tm.scale
+        ox, oy = self._origin
         return Reading(
             t=self._k * self.dt,
-            x=np.concatenate([(p_seen - tm.origin) * s, v_seen * s]),
-            points=((point - tm.origin) * s)[None],
+            x=np.array([(px - ox) * s, (py - oy) * s, vx * s, vy * s]),
+            points=np.array([[(cx - ox) * s, (cy - oy) * s]]),
             labels=np.array([int(detected)], dtype=np.int8),
             blocked=np.array([blocked]),
             normal=np.array([self._normal]) if blocked else None,
             info={
-                "x": np.concatenate([(p_true[:2] - tm.origin) * s, v_true * s]),
+                "x": np.array([(p_true[0] - ox) * s, (p_true[1] - oy) * s, vx_true * s, vy_true * s]),
                 "contact": bool(hit),
                 "object": obj,
-                "tip_z": float(p_true[2]),
+                "tip_z": p_true[2],
             },
         )
 
