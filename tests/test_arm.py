@@ -309,22 +309,24 @@ def _moving_state(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_task_model_is_task_torque_at_its_state(arm: Arm) -> None:
-    from ergoprobe.worlds.arm.control import task_torque
+    from ergoprobe.worlds.arm.control import orientation_error, task_torque
 
     q, qd = _moving_state(arm)
     tm = arm._task_model(q, qd)
     st = arm.robot.evaluate(q, qd)
     rng = np.random.default_rng(6)
-    a, F = rng.normal(size=6), rng.normal(size=3)
+    a, F, tau = rng.normal(size=6), rng.normal(size=3), rng.normal(size=7)
     g = arm.gains
     qdd_null = g.kp_null * (arm.q_nominal - q) - g.kd_null * qd
     ref = task_torque(st.M, st.c, st.J, st.MinvJt, a, F, qdd_null, g.damping)
-    Bz = tm.B @ np.r_[np.zeros(7), qd]
-    unclipped = tm.T @ np.r_[a, F] + tm.tau0 + Bz[19:26]
+    Bz = tm.B @ np.r_[np.zeros(7), qd, 1.0, tau]
+    unclipped = tm.T @ np.r_[a, F] + Bz[19:26]
     np.testing.assert_allclose(np.clip(unclipped, -TORQUE_LIMIT, TORQUE_LIMIT), ref, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(Bz[:7], st.M @ qd, atol=1e-12)  # momentum
+    np.testing.assert_allclose(Bz[7:10], st.p, atol=1e-12)  # tip position
+    np.testing.assert_allclose(Bz[10:13], orientation_error(st.R, arm.R_d), atol=1e-12)
     np.testing.assert_allclose(Bz[13:19], st.J @ qd, atol=1e-12)  # tip twist
-    np.testing.assert_allclose(np.asarray(tm.c0) + Bz[26:], st.c, atol=1e-12)  # bias with damping
+    np.testing.assert_allclose(Bz[26:], tau - st.c, atol=1e-12)  # the observer's net torque
     np.testing.assert_allclose(tm.G @ (st.J[:3].T @ F), F, atol=1e-10)  # pinv(J^T)
 
 
@@ -338,11 +340,8 @@ def test_task_model_pose_is_first_order_in_the_joint_change(arm: Arm) -> None:
     for eps in (1e-3, 5e-4):
         dq = eps * step
         p, R, _ = arm.robot.pose(q + dq)
-        Jdq = (tm.B @ np.r_[dq, np.zeros(7)])[7:13]
-        e_lin = np.asarray(tm.e0) + Jdq[3:]
-        errs.append(
-            (np.linalg.norm(np.asarray(tm.p0) + Jdq[:3] - p), np.linalg.norm(e_lin - orientation_error(R, arm.R_d)))
-        )
+        Bz = tm.B @ np.r_[dq, np.zeros(7), 1.0, np.zeros(7)]
+        errs.append((np.linalg.norm(Bz[7:10] - p), np.linalg.norm(Bz[10:13] - orientation_error(R, arm.R_d))))
     for fine, coarse in zip(errs[1], errs[0], strict=True):  # halving dq quarters the error: second order
         assert 3.0 < coarse / fine < 5.0
 
@@ -419,8 +418,11 @@ def test_the_live_view_follows_an_arm_run() -> None:
     scene, cfg = load_scene("square"), RunConfig(world="arm", duration=1.5)
     view = LiveView(scene)  # off screen (Agg)
     hook = LiveHook(view, cfg.steps, frame_s=0.0, share=0.0)
-    last = cfg.steps - 1
-    res = simulate(scene, cfg, seed=0, on_tick=lambda k, ex, rec: hook(k, ex, rec) if k % 25 == 0 or k == last else None)
+
+    def every_25th_and_the_last(k, ex, rec):
+        return hook(k, ex, rec) if k % 25 == 0 or k == cfg.steps - 1 else None
+
+    res = simulate(scene, cfg, seed=0, on_tick=every_25th_and_the_last)
     assert hook.frames >= 5
     assert len(view.hits.get_offsets()) == np.count_nonzero(res.arrays["y"] == 1) > 0
     np.testing.assert_array_equal(res.arrays["x"], simulate(scene, cfg, seed=0).arrays["x"])

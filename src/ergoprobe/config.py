@@ -94,6 +94,14 @@ class RunConfig:
         Seconds between saved estimate snapshots.
     threads
         BLAS threads inside the loop (its matrix products are small: one is fastest).
+    estimator_lag
+        Seconds from the start of an estimator update to the control tick that first steers
+        by it, or ``None``: the world's own (``World.estimator_lag`` where it declares one,
+        else 0). ``0`` is the paper's loop: the update finishes before the next control.
+        A positive lag, below the update period ``1 / estimator_rate``, runs the update in a
+        thread beside the loop, as a robot's estimator runs beside its control loop (the
+        arm world's default: the loop then uses both cores). The reported estimates are the
+        same either way; only the controller sees them later.
     controller, estimator, world
         Registered names of the controller, the estimator and the world
         (:data:`ergoprobe.registry.CONTROLLERS`, ``ESTIMATORS``, ``WORLDS``).
@@ -139,6 +147,7 @@ class RunConfig:
     estimate_level: str | float = "auto"
     level_width: float | None = None
     threads: int = 1
+    estimator_lag: float | None = None
     baselines: BaselineConfig = field(default_factory=BaselineConfig)
     world: str = "point"
     point: PointConfig = field(default_factory=PointConfig)
@@ -184,9 +193,19 @@ class RunConfig:
             raise ConfigError(f"must be a positive number or null, got {w!r}", key="level_width")
         for reg, name in ((CONTROLLERS, self.controller), (ESTIMATORS, self.estimator), (WORLDS, self.world)):
             reg.get(name)  # an unknown name is a ConfigError listing the registered ones
+        self._check_lag()
         if self.dt > self.esac.T:
             raise ConfigError(f"must be at most esac.T = {self.esac.T}, got {self.dt}", key="dt")
         self._check_extra()
+
+    def _check_lag(self) -> None:
+        """``estimator_lag``: ``None`` or a number in ``[0, 1 / estimator_rate)``."""
+        lag, period = self.estimator_lag, 1.0 / self.estimator_rate
+        if lag is None:
+            return
+        if isinstance(lag, bool) or not isinstance(lag, int | float) or not 0.0 <= lag < period:
+            msg = f"must be null or a number of seconds in [0, {period:g}) (below the update period), got {lag!r}"
+            raise ConfigError(msg, key="estimator_lag")
 
     def _check_extra(self) -> None:
         """``extra`` holds only tables of registered components, each its settings dataclass."""

@@ -9,9 +9,11 @@ the simulator.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -122,6 +124,18 @@ def controller_rng(seed: int | None) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
 
 
+@dataclass(frozen=True, eq=False)
+class _Refresh:
+    """What one estimator update recomputes: posterior (``None`` before both classes are
+    seen), level, solid, target density and its coefficients ``phi_k``."""
+
+    proba: GridValues | None
+    level: float
+    solid: np.ndarray
+    target: GridValues
+    phi_k: Array
+
+
 class Explorer:
     """Ergodic exploration with binary contact: the estimator, its target and a controller.
 
@@ -157,6 +171,7 @@ class Explorer:
         seed: int | None = 0,
         controlled: bool = True,
         probe_radius: float = 0.0,
+        estimator_lag: float = 0.0,
     ):
         self.bounds = as_bounds(bounds)
         #: radius of the sensing tip (workspace units): readings are taken at the tip's
@@ -168,6 +183,10 @@ class Explorer:
         self.dt = float(dt if dt is not None else config.dt)
         #: readings between estimator updates (``config.estimator_rate`` at this ``dt``)
         self.update_every = max(1, int(round(1.0 / (config.estimator_rate * self.dt))))
+        lag = config.estimator_lag if config.estimator_lag is not None else estimator_lag
+        #: readings from the start of an update to the first control it steers (0: at once;
+        #: else the update runs in a thread meanwhile, see ``RunConfig.estimator_lag``)
+        self.lag = min(self.update_every - 1, max(0, int(round(float(lag) / self.dt))))
         default_basis, default_grid = grids_for(self.bounds, config)
         self.basis = basis or default_basis
         self.grid = grid or default_grid
@@ -207,6 +226,10 @@ class Explorer:
         self.update_t: list[float] = []
         self.update_ms: list[float] = []
         self._reading: Reading | None = None
+        self._job: tuple[threading.Thread, dict[str, Any], float] | None = None
+        self._apply_at = 0
+        self._unsteered: _Refresh | None = None
+        self.steer_proba: GridValues | None = None  # the posterior the controller sees
         self._last_u: Vector | None = None
         self._prev_x: Vector | None = None
         self._motion: Vector | None = None
@@ -222,6 +245,8 @@ class Explorer:
         n = self.dim
         if reading.points.shape[1] != n:
             raise ValueError(f"a reading of a {n}D explorer must have (k, {n}) points, got {reading.points.shape}")
+        if (self._job is not None or self._unsteered is not None) and self.n_observed >= self._apply_at:
+            self._apply()  # an update that ran beside the loop steers from this tick
         sensed = self._aligned(reading)
         if sensed is not None:
             self._track_motion(*sensed)
@@ -308,37 +333,98 @@ class Explorer:
         return d / norm if norm > 0 else None
 
     def update(self, t: float | None = None) -> None:
-        """Refit on the samples since the last update; recompute level, solid, target, ``phi_k``."""
+        """Refit on the samples since the last update; recompute level, solid, target, ``phi_k``.
+
+        With ``lag > 0`` (and a controller) the refit runs in a thread; its estimate is
+        taken by the first :meth:`estimate` or after ``lag`` readings, and it steers from
+        then (:meth:`_apply`). The run is the same whatever the thread's timing.
+        """
         if not self._pending_X:
             return
+        self._apply()  # the previous update steers before this one starts
         t_e = time.perf_counter()
         X, y = np.array(self._pending_X), np.array(self._pending_y, dtype=np.int8)
         self._pending_X, self._pending_y = [], []
-        self.estimator.partial_fit(X, y)
         self._seen_tg += cell_counts(self.grid, X)
         if self.hits is not None:
             self.hits.add(X[y == 1])
         self._fed_X.append(X)
         self._fed_y.append(y)
-        self._refresh_target()
-        self.update_ms.append((time.perf_counter() - t_e) * 1e3)
-        self.update_t.append(float(t if t is not None else (self._reading.t if self._reading else 0.0)))
+        t_up = float(t if t is not None else (self._reading.t if self._reading else 0.0))
+        if self.lag == 0 or self.controller is None:
+            self.estimator.partial_fit(X, y)
+            refresh = self._refreshed(self._surface_tg)
+            self._take(refresh)
+            self._steer(refresh)
+            self.update_ms.append((time.perf_counter() - t_e) * 1e3)
+            self.update_t.append(t_up)
+            return
+        box: dict[str, Any] = {}
+        worker = threading.Thread(
+            target=self._refit_beside, args=(X, y, self._surface_tg.copy(), box), name="ergoprobe-update"
+        )
+        worker.start()
+        self._job, self._apply_at = (worker, box, t_up), self.n_observed + self.lag
 
-    def _refresh_target(self) -> None:
+    def _refit_beside(self, X: Points, y: np.ndarray, surface_tg: Array, box: dict[str, Any]) -> None:
+        """The thread of an update: refit and recompute into ``box`` (or the error)."""
+        t_e = time.perf_counter()
+        try:
+            self.estimator.partial_fit(X, y)
+            box["refresh"] = self._refreshed(surface_tg)
+        except BaseException as exc:  # re-raised in the loop's thread by _wait
+            box["error"] = exc
+        box["ms"] = (time.perf_counter() - t_e) * 1e3
+
+    def _wait(self) -> None:
+        """Finish an update running beside the loop: its estimate becomes the current one."""
+        if self._job is None:
+            return
+        worker, box, t_up = self._job
+        worker.join()
+        self._job = None
+        if "error" in box:
+            raise box["error"]
+        self._take(box["refresh"])
+        self._unsteered = box["refresh"]
+        self.update_ms.append(box["ms"])
+        self.update_t.append(t_up)
+
+    def _apply(self) -> None:
+        """The finished update steers from now on (target, ``phi_k``)."""
+        self._wait()
+        if self._unsteered is not None:
+            self._steer(self._unsteered)
+            self._unsteered = None
+
+    def _refreshed(self, surface_tg: Array) -> _Refresh:
+        """Posterior, level, solid, target and ``phi_k`` from the estimator as it is now
+        (``surface_tg``: the surface contacts per target cell as of the update)."""
         tg = self.grid
-        if self.estimator.fitted_:
-            # one grid evaluation per update: the solid and the target reuse the posterior
-            self.proba = self.estimator.grid_proba(tg)
-            self.level, self.solid = self._solid(self.proba, self._surface_tg, tg)
-            if self.controller is None:
-                return  # offline estimation: nothing steers by the target
-            rho = None if self.hits is None else self.hits.rho
-            self.target = posterior_target(
-                self.estimator.target(tg, self.proba), self.solid, tg, self.config.target, rho
-            )
-        else:
-            self.proba, self.solid, self.target = None, np.zeros(tg.shape, dtype=bool), self._uniform
-        self.phi_k = self.basis.coefficients(self.target, tg)
+        if not self.estimator.fitted_:
+            phi_k = self.basis.coefficients(self._uniform, tg)
+            return _Refresh(None, self.level, np.zeros(tg.shape, dtype=bool), self._uniform, phi_k)
+        # one grid evaluation per update: the solid and the target reuse the posterior
+        proba = self.estimator.grid_proba(tg)
+        level, solid = self._solid(proba, surface_tg, tg)
+        if self.controller is None:  # offline estimation: nothing steers by the target
+            return _Refresh(proba, level, solid, self.target, self.phi_k)
+        rho = None if self.hits is None else self.hits.rho
+        target = posterior_target(self.estimator.target(tg, proba), solid, tg, self.config.target, rho)
+        return _Refresh(proba, level, solid, target, self.basis.coefficients(target, tg))
+
+    def _take(self, refresh: _Refresh) -> None:
+        """An update's estimate becomes the current one."""
+        self.proba, self.level, self.solid = refresh.proba, refresh.level, refresh.solid
+
+    def _steer(self, refresh: _Refresh) -> None:
+        """An update's target steers the controller."""
+        self.target, self.phi_k, self.steer_proba = refresh.target, refresh.phi_k, refresh.proba
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Picklable: an update running beside the loop is finished first."""
+        self._wait()
+        return self.__dict__.copy()
 
     def _level(self, proba: GridValues, surface_counts: Array, mode: str | float) -> float:
         """The posterior level of the estimated solid under the level rule ``mode``."""
@@ -369,7 +455,7 @@ class Explorer:
         r = self._reading
         if r is None:
             raise RuntimeError("Explorer.act before any observe(reading)")
-        return Observation(r.t, r.x, self.memory, self.phi_k, self.grid, self.target, self.proba)
+        return Observation(r.t, r.x, self.memory, self.phi_k, self.grid, self.target, self.steer_proba)
 
     def act(self) -> Vector:
         """The control ``(n_u,)`` for the next period, from the latest reading."""
@@ -393,6 +479,7 @@ class Explorer:
         """The current estimate on ``grid`` (the target grid if ``None``, as of the last
         update), under the level rule ``mode`` (``"contacts"``, ``"surface"`` or a posterior
         level; this run's ``estimate_level`` if ``None``)."""
+        self._wait()  # an update running beside the loop: its estimate is the current one
         fitted = bool(self.estimator.fitted_)
         if mode == "auto":
             mode = auto_level_of(self.estimator)

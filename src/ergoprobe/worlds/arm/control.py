@@ -88,48 +88,46 @@ def task_torque(
 
 @dataclass(frozen=True)
 class TaskModel:
-    """The arm's model frozen at one measured joint state ``q0``, as the linear maps the
+    """The arm's model frozen at one measured joint state ``q0``, as the affine maps the
     servo applies between model updates (the model is updated at ``arm.model_rate``, the
     servo at ``arm.control_rate``; :func:`task_model` builds it).
 
-    With ``dq = q - q0`` and ``z = [dq; qd]`` ``(2n,)``, one product ``B z`` gives, in this
-    order: the momentum ``M qd`` ``(n)``; the tip's displacement ``J_pos dq`` and the change
-    of the orientation error ``-L J_rot dq`` ``(6)``, ``L = (tr(E0) I - E0^T) / 2`` with
-    ``E0 = R_d R0^T`` (first order: the model is refreshed long before the second-order
-    terms, about ``|dq|^2``, reach the encoders' noise); the tip twist ``J qd`` ``(6)``; the
-    posture and damping torque ``-kp_null N dq + (D - kd_null N) qd`` ``(n)``; the joint damping
-    ``D qd`` ``(n)``. The operational-space torque of :func:`task_torque` with the posture
-    ``qdd_null = kp_null (q_n - q) - kd_null qd`` is then, before the torque limits::
+    With ``dq = q - q0`` and ``z = [dq; qd; 1; tau]`` ``(3n + 1,)`` (``tau`` the measured joint
+    torques), one product ``B z`` gives, in this order:
 
-        tau = T [a_task; F_tip] + tau0 + (-kp_null N dq + (D - kd_null N) qd)
+    - the momentum ``M qd`` ``(n)``;
+    - the tip position ``p0 + J_pos dq`` ``(3)`` and the orientation error
+      ``e0 - L J_rot dq`` ``(3)``, ``L = (tr(E0) I - E0^T) / 2`` with ``E0 = R_d R0^T`` (first
+      order: the model is refreshed long before the second-order terms, about ``|dq|^2``,
+      reach the encoders' noise);
+    - the tip twist ``J qd`` ``(6)``;
+    - the torque besides the task's: ``tau0 - kp_null N dq + (D - kd_null N) qd`` ``(n)``;
+    - the momentum observer's net torque ``tau - c0 - D qd`` ``(n)``.
 
-    with ``T = [J^T Lambda | J_pos^T]``, ``N = M - J^T Lambda J`` and
-    ``tau0 = c0 + kp_null N (q_n - q0)`` (``c0``: the bias torques without joint damping).
+    Here ``N = M - J^T Lambda J``, ``tau0 = c0 + kp_null N (q_n - q0)``, ``c0`` the bias
+    torques without the joint damping ``D``. The operational-space torque of
+    :func:`task_torque` with the posture ``qdd_null = kp_null (q_n - q) - kd_null qd`` is
+    then ``T [a_task; F_tip]`` plus the fourth block, before the torque limits, with
+    ``T = [J^T Lambda | J_pos^T]``.
 
     Attributes
     ----------
     q0 : (n,) the joint state the model is evaluated at.
-    B : (3 n + 12, 2 n) the product above.  T : (n, 9) task torque map.
-    tau0, c0 : lists of n floats.
+    B : (3 n + 12, 3 n + 1) the product above.  T : (n, 9) the task torque map.
     G : (3, n) ``pinv(J_pos^T)``: the tip force that explains a joint residual.
-    p0 : (3,) tip position.  e0 : (3,) orientation error to the held orientation.
     """
 
     q0: Array
     B: Array
     T: Array
-    tau0: list[float]
-    c0: list[float]
     G: Array
-    p0: tuple[float, ...]
-    e0: tuple[float, ...]
 
 
 def task_model(
-    st: ModelState, c0: Vector, damping: Vector, q0: Vector, q_nominal: Vector, R_d: Array, gains: Gains
+    st: ModelState, c0: Vector, D: Array, q0: Vector, q_nominal: Vector, R_d: Array, gains: Gains
 ) -> TaskModel:
     """:class:`TaskModel` of the model state ``st`` at ``q0`` ``(n,)``: ``c0`` ``(n,)`` its
-    bias torques without the joint damping ``damping`` ``(n,)``, ``R_d`` the held flange
+    bias torques without the joint damping ``D`` ``(n, n)``, ``R_d`` the held flange
     orientation."""
     J, M = st.J, st.M
     n = M.shape[0]
@@ -140,25 +138,28 @@ def task_model(
         Lam = np.linalg.inv(A)
     P = J.T @ Lam
     N = M - P @ J
-    D = np.diag(damping)
-    B = np.zeros((3 * n + 12, 2 * n))
-    B[:n, n:] = M
-    B[n : n + 3, :n] = J[:3]
-    # e(R) with R = exp(w^) R0: de = -L w, L = (tr(E0) I - E0^T) / 2, E0 = R_d R0^T
     E0 = R_d @ st.R.T
-    B[n + 3 : n + 6, :n] = -0.5 * (np.trace(E0) * np.eye(3) - E0.T) @ J[3:]
-    B[n + 6 : n + 12, n:] = J
-    B[n + 12 : 2 * n + 12, :n] = -gains.kp_null * N
-    B[n + 12 : 2 * n + 12, n:] = D - gains.kd_null * N
-    B[2 * n + 12 :, n:] = D
-    J_pos = J[:3]
-    return TaskModel(
-        q0=np.array(q0, dtype=float),
-        B=B,
-        T=np.hstack([P, J_pos.T]),
-        tau0=(c0 + gains.kp_null * (N @ (q_nominal - q0))).tolist(),
-        c0=np.asarray(c0, dtype=float).tolist(),
-        G=np.linalg.solve(J_pos @ J_pos.T, J_pos),
-        p0=tuple(st.p.tolist()),
-        e0=tuple(orientation_error(st.R, R_d).tolist()),
-    )
+    L = 0.5 * E0.T
+    L.flat[::4] -= 0.5 * (E0[0, 0] + E0[1, 1] + E0[2, 2])  # -(tr(E0) I - E0^T) / 2
+    dq, qd, one, tau = slice(0, n), slice(n, 2 * n), 2 * n, slice(2 * n + 1, 3 * n + 1)
+    B = np.zeros((3 * n + 12, 3 * n + 1))
+    B[:n, qd] = M
+    B[n : n + 3, dq] = J[:3]
+    B[n : n + 3, one] = st.p
+    B[n + 3 : n + 6, dq] = L @ J[3:]
+    B[n + 3 : n + 6, one] = orientation_error(st.R, R_d)
+    B[n + 6 : n + 12, qd] = J
+    servo = B[n + 12 : 2 * n + 12]
+    servo[:, dq] = -gains.kp_null * N
+    servo[:, qd] = D - gains.kd_null * N
+    servo[:, one] = c0 + gains.kp_null * (N @ (q_nominal - q0))
+    net = B[2 * n + 12 :]
+    net[:, qd] = -D
+    net[:, one] = -c0
+    net[:, tau] = np.eye(n)
+    T = np.empty((n, 9))
+    T[:, :6], T[:, 6:] = P, J[:3].T
+    _, G, info = dposv(J[:3] @ J[:3].T, J[:3])
+    if info != 0:  # a singular position Jacobian (out of reach)
+        G = np.linalg.pinv(J[:3].T)
+    return TaskModel(q0=np.array(q0, dtype=float), B=B, T=T, G=G)

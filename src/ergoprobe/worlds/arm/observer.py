@@ -50,8 +50,7 @@ class MomentumObserver:
             raise RuntimeError("MomentumObserver.update before reset")
         p, p_prev = (M @ qd).tolist(), (self._M_prev @ qd).tolist()
         np.copyto(self._M_prev, M)
-        net = (np.asarray(tau, float) - np.asarray(c, float)).tolist()
-        return self.update_momentum(p, p_prev, net)
+        return self.update_momentum(p, p_prev, (np.asarray(tau, float) - np.asarray(c, float)).tolist())
 
     def update_momentum(self, p: list[float], p_prev: list[float], net: list[float]) -> list[float]:
         """:meth:`update` from the momentum ``p = M qd``, ``p_prev = M_prev qd`` (``M_prev``:

@@ -150,6 +150,10 @@ def _leash(ref: list[float], px: float, py: float, vx: float, vy: float) -> None
 #: after the tip leaves (the residual decays), and those readings lie outside the surface.
 PRESSING = 0.25
 
+#: Default ``RunConfig.estimator_lag`` of the arm, seconds: an update runs beside the
+#: control loop for most of the estimator's period (so the loop uses both cores).
+ESTIMATOR_LAG = 0.09
+
 #: The joint torque limits as floats (the servo's clip runs in plain floats).
 _LIMITS = TORQUE_LIMIT.tolist()
 
@@ -213,6 +217,9 @@ class Arm:
         #: the tip sphere's radius in scene units: readings are at its centre (the
         #: Explorer shrinks its estimate by it)
         self.probe_radius = self.cfg.tip_radius / self.map.scale
+        #: an estimator update runs beside the control loop and steers 9 ticks after it
+        #: starts, as a robot's estimator beside its controller (``RunConfig.estimator_lag``)
+        self.estimator_lag = ESTIMATOR_LAG
         self.mj = import_mujoco()
         self.xml = scene_xml(scene, self.cfg, self.map)
         self.model = self.mj.MjModel.from_xml_string(self.xml)
@@ -234,8 +241,10 @@ class Arm:
             self.q_nominal = self.robot.inverse(c, self.R_d, UNTUCKED)
         except ValueError as exc:
             raise ConfigError(f"{exc}: move the table square within reach", key="arm.center") from None
-        #: ``[q - q0; qd]``: what the task model's ``B`` multiplies each update
-        self._z = np.zeros(14)
+        #: ``[q - q0; qd; 1; tau]``: what the task model's ``B`` multiplies each update
+        self._z = np.zeros(22)
+        self._z[14] = 1.0
+        self._D = np.diag(self.robot.damping)
         lo, hi = self.map.to_table(self.bounds[:, 0]), self.map.to_table(self.bounds[:, 1])
         self._box = np.stack([lo + self.cfg.tip_radius, hi - self.cfg.tip_radius]).tolist()
 
@@ -315,17 +324,17 @@ class Arm:
         tm = self._model
         refresh = self._i % self.n_model == 0
         if refresh:
-            M_prev = tm.B[:7, 7:]
+            M_prev = tm.B[:7, 7:14]
             tm = self._model = self._task_model(q, qd)
         self._i += 1
-        z = self._z
+        z = self._z  # [q - q0; qd; 1; measured torque]
         np.subtract(q, tm.q0, out=z[:7])
-        z[7:] = qd
-        Bz = (tm.B @ z).tolist()  # momentum, J dq, J qd, posture torque, damping torque
-        p = Bz[:7]
-        p_prev = (M_prev @ qd).tolist() if refresh else p
-        net = [a + b - c - d for a, b, c, d in zip(self._tau, noise[14:].tolist(), tm.c0, Bz[26:], strict=True)]
-        r = self.observer.update_momentum(p, p_prev, net)
+        z[7:14] = qd
+        z[15:] = self._tau
+        z[15:] += noise[14:]
+        Bz = (tm.B @ z).tolist()
+        p = Bz[:7]  # the momentum
+        r = self.observer.update_momentum(p, (M_prev @ qd).tolist() if refresh else p, Bz[26:])
         fx, fy, _ = (tm.G @ r).tolist()
         was = self.detector.active
         on = self.detector.update(fx, fy)
@@ -336,8 +345,7 @@ class Arm:
             self._normal = (fx / mag, fy / mag)  # the object pushes the tip outwards
             if not was:
                 self._backoff_until = t + cfg.backoff_time
-        dx, dy, dz, rx, ry, rz, vx, vy, vz, wx, wy, wz = Bz[7:19]  # pose change; tip and flange velocities
-        px, py, pz = tm.p0[0] + dx, tm.p0[1] + dy, tm.p0[2] + dz
+        px, py, pz, ex, ey, ez, vx, vy, vz, wx, wy, wz = Bz[7:19]  # pose and twist
         if on and vx * self._normal[0] + vy * self._normal[1] < PRESSING * cfg.backoff_speed:
             self._pressed = (px, py)  # felt while not yet retreating: the tip is at the surface
         if was and not on:  # released: track from where the probe is
@@ -353,13 +361,12 @@ class Arm:
         _leash(ref, px, py, vx, vy)
         self._meas = (px, py, vx, vy)
         F_tip = (g.k_xy * (ref[0] - px) + g.d_xy * (ref[2] - vx), g.k_xy * (ref[1] - py) + g.d_xy * (ref[3] - vy), 0.0)
-        ex, ey, ez = tm.e0[0] + rx, tm.e0[1] + ry, tm.e0[2] + rz
         kr, dr = g.kp_rot, g.kd_rot
         a_z = g.kp_z * (cfg.tip_z - pz) - g.kd_z * vz
         v = [ax, ay, a_z, kr * ex - dr * wx, kr * ey - dr * wy, kr * ez - dr * wz, *F_tip]
         self._tau = [
-            min(max(a + b + c, -lim), lim)
-            for a, b, c, lim in zip((tm.T @ v).tolist(), tm.tau0, Bz[19:26], _LIMITS, strict=True)
+            min(max(a + b, -lim), lim)
+            for a, b, lim in zip((tm.T @ v).tolist(), Bz[19:26], _LIMITS, strict=True)
         ]
         self.data.ctrl[:] = self._tau
         self.mj.mj_step(self.model, self.data, self.n_phys)
@@ -368,8 +375,7 @@ class Arm:
     def _task_model(self, q: Vector, qd: Vector) -> TaskModel:
         """The robot model at the measured joint state ``(q, qd)``."""
         st = self.robot.evaluate(q, qd)
-        damping = self.robot.damping
-        return task_model(st, st.c - damping * qd, damping, q, self.q_nominal, self.R_d, self.gains)
+        return task_model(st, st.c - self.robot.damping * qd, self._D, q, self.q_nominal, self.R_d, self.gains)
 
     def _yield(self, ax: float, ay: float, ref: list[float], px: float, py: float, t: float) -> tuple[float, float]:
         """Stop pushing into a detected contact: no inward acceleration or reference
