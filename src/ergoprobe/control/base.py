@@ -7,6 +7,7 @@ on :mod:`ergoprobe.ergodic`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -49,7 +50,7 @@ class Observation:
 
     def __post_init__(self) -> None:
         # a controller never acts on a state it cannot trust (NaN would silently give u = 0)
-        if not (np.isfinite(self.t) and np.all(np.isfinite(self.x))):
+        if not (math.isfinite(self.t) and all(map(math.isfinite, np.ravel(self.x).tolist()))):
             raise ValueError(f"an observation needs a finite time and state, got t={self.t}, x={self.x}")
 
 

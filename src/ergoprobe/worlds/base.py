@@ -8,7 +8,6 @@ a tactile array, a replay of a recorded log, a real robot's driver. Depends on n
 
 from __future__ import annotations
 
-import copy
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -88,8 +87,9 @@ class Reading:
 
     def without_info(self) -> Reading:
         """The same reading with the ground truth removed (what the algorithm may see)."""
-        out = copy.copy(self)  # the arrays are read only: sharing them is safe
-        object.__setattr__(out, "info", {})
+        out = object.__new__(Reading)  # a shallow copy: the arrays are read only, sharing them is safe
+        out.__dict__.update(self.__dict__)
+        out.__dict__["info"] = {}
         return out
 
 
