@@ -45,11 +45,12 @@ def test_a_lagged_update_reports_the_same_estimates_and_steers_later() -> None:
 
 
 def test_a_lagged_run_is_the_same_run_twice() -> None:
-    cfg = RunConfig(duration=4.0, estimator_lag=0.09)
+    cfg = RunConfig(duration=4.05, estimator_lag=0.09)  # the last update still runs when the loop ends
     a, b = (simulate(load_scene("triangle"), cfg, seed=3) for _ in range(2))
-    for key in ("x", "u", "y"):
+    for key in ("x", "u", "y", "est_t", "est_mask"):
         np.testing.assert_array_equal(a.arrays[key], b.arrays[key])
     assert a.metrics["iou"] == b.metrics["iou"]
+    assert len(a.arrays["est_t"]) == 41  # every update, the last one included
 
 
 def test_the_lag_defaults_to_the_worlds_and_is_checked() -> None:

@@ -390,6 +390,11 @@ class Explorer:
         self.update_ms.append(box["ms"])
         self.update_t.append(t_up)
 
+    def settle(self) -> None:
+        """Finish an update running beside the loop, if any: its estimate becomes the
+        current one (what a run's end does before reading the estimator)."""
+        self._wait()
+
     def _apply(self) -> None:
         """The finished update steers from now on (target, ``phi_k``)."""
         self._wait()

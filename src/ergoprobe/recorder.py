@@ -142,6 +142,7 @@ class Recorder:
     def finish(self, config: dict[str, Any], wall_s: float) -> RunResult:
         """The run's arrays, configuration (``config`` plus grids and version) and metrics."""
         ex, eg, s = self.explorer, self.eval_grid, self.snaps
+        ex.settle()  # an estimator update still running beside the loop
         a = dict(self.a)
         a.update({f"snap_{k}": np.array(s[k]) for k in ("t", "P", "mask", "gamma", "iou", "level")})
         a["ergodic"] = np.array(s["erg"])
