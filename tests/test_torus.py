@@ -23,7 +23,6 @@ def test_torus_is_estimated_with_its_hole(torus_run):
 
 
 def test_torus_experiment_writes_its_figures(tmp_path):
-    pytest.importorskip("skimage", reason="3D surfaces need scikit-image (pip install 'ergoprobe[view3d]')")
     from ergoprobe.experiments import torus
 
     res = torus.run({"out": tmp_path, "duration": 3.0})

@@ -14,7 +14,6 @@ import pytest
 import ergoprobe as ep
 from ergoprobe.grid import Grid
 
-pytest.importorskip("skimage", reason="3D surfaces need scikit-image (pip install 'ergoprobe[view3d]')")
 
 
 def test_isosurface_of_a_ball_has_its_area():

@@ -2,11 +2,11 @@
 file (plotly, the JavaScript embedded: it opens without network access).
 
 Both show the trajectory, the true surface and the estimated surface, the boundary of the
-run's estimate ``{P(y=1|x) >= level}`` on the evaluation grid (marching cubes, scikit-image).
+run's estimate ``{P(y=1|x) >= level}`` on the evaluation grid (:mod:`ergoprobe.isosurface`).
 The PNG adds three axis-aligned slices of the posterior through the objects' centre and
 the IoU and Gamma over time, in the layout of the paper's Fig. torus. Reads a saved
-:class:`RunResult`. Depends on matplotlib; plotly and scikit-image are the optional extra
-``ergoprobe[view3d]``, imported only here and only when used.
+:class:`RunResult`. Depends on matplotlib; plotly is the optional extra ``ergoprobe[view3d]``,
+imported only here and only when used.
 """
 
 from __future__ import annotations
@@ -19,12 +19,12 @@ from scipy.ndimage import zoom
 
 from ergoprobe.errors import ConfigError
 from ergoprobe.grid import Grid
+from ergoprobe.isosurface import Surface, isosurface
 from ergoprobe.plot.common import CMAP, EST, TRAJ, TRUE, plt, scene_of
 from ergoprobe.record import RunResult, atomic_write_bytes
 from ergoprobe.world.mesh import Mesh
 from ergoprobe.world.scene import Scene
 
-Surface = tuple[np.ndarray, np.ndarray]  # (V, 3) vertices, (F, 3) faces
 EST_3D = "tab:orange"  # the estimate in the 3D panels (white is lost on a white background)
 
 
@@ -37,46 +37,8 @@ def has_plotly() -> bool:
     return True
 
 
-def _marching_cubes() -> Any:
-    try:
-        from skimage.measure import marching_cubes
-    except ImportError:
-        raise ConfigError("3D surfaces need scikit-image: pip install 'ergoprobe[view3d]'") from None
-    return marching_cubes
-
-
-def isosurface(values: np.ndarray, grid: Grid, level: float, outside: float, step: int = 1) -> Surface | None:
-    """Marching-cubes surface ``values = level`` of cell-centred values on a 3D grid.
-
-    Parameters
-    ----------
-    values
-        ``grid.shape`` field.
-    grid
-        Its grid.
-    level
-        Iso value.
-    outside
-        Value assumed beyond the grid, so that surfaces touching the workspace walls close.
-    step
-        Marching-cubes step (2 gives about a quarter of the triangles).
-
-    Returns
-    -------
-    (vertices, faces) or None
-        ``(V, 3)`` workspace coordinates and ``(F, 3)`` indices; ``None`` when the field
-        does not cross ``level``.
-    """
-    v = np.pad(np.asarray(values, dtype=float), 1, constant_values=outside)
-    if not (v.min() < level < v.max()):
-        return None
-    verts, faces, _, _ = _marching_cubes()(v, level, spacing=tuple(grid.spacing), step_size=step)
-    origin = np.array([ax[0] for ax in grid.axes]) - grid.spacing  # the pad cell
-    return verts + origin, faces
-
-
 def true_surface(scene: Scene, cells: int = 64, step: int = 1) -> Surface | None:
-    """The objects' surfaces: a mesh's own triangles, the others by marching cubes of the SDF."""
+    """The objects' surfaces: a mesh's own triangles, the others the zero isosurface of the SDF."""
     parts: list[Surface] = []
     grid = Grid.regular(scene.bounds, cells)
     for obj in scene.objects:
@@ -281,6 +243,15 @@ def _draw_slices(fig: Any, gs: Any, scene: Scene, field: np.ndarray, mask: np.nd
         fig.colorbar(im, ax=fig.axes[-3:], shrink=0.8, pad=0.01, label="P(contact | x)")
 
 
+def _num(m: dict, *keys: str) -> float:
+    """The first of ``keys`` in the metrics that holds a number (JSON null, e.g. no surface
+    estimated yet, reads as NaN)."""
+    for k in keys:
+        if m.get(k) is not None:
+            return float(m[k])
+    return float("nan")
+
+
 def _suptitle(result: RunResult, name: str) -> str:
     """The figure's title: the run's volume metrics, torus hole, contacts and duration."""
     m = result.metrics
@@ -288,11 +259,11 @@ def _suptitle(result: RunResult, name: str) -> str:
     extra = ""
     if hole:
         h = hole[0]
-        extra = f", hole {'open' if h['hole_open'] else 'closed'} (P at centre {h['P_centre']:.2f})"
+        extra = f", hole {'open' if h['hole_open'] else 'closed'} (P at centre {_num(h, 'P_centre'):.2f})"
     return (
-        f"{name}: volume IoU {m.get('volume_iou', m.get('iou', np.nan)):.3f}, volume error "
-        f"{100 * m.get('volume_error', m.get('area_error', np.nan)):.1f} %, mean surface distance "
-        f"{m.get('surface_distance_mean', np.nan):.3f}{extra}; {m.get('n_contacts', 0)} contacts in "
+        f"{name}: volume IoU {_num(m, 'volume_iou', 'iou'):.3f}, volume error "
+        f"{100 * _num(m, 'volume_error', 'area_error'):.1f} %, mean surface distance "
+        f"{_num(m, 'surface_distance_mean'):.3f}{extra}; {m.get('n_contacts', 0)} contacts in "
         f"{m.get('n_samples', 0)} samples over {float(result.config['run']['duration']):g} s"
     )
 
