@@ -32,7 +32,7 @@ def test_ball_is_closed_outward_and_has_its_volume():
 
 def test_surface_cut_by_the_walls_closes_and_a_mask_keeps_its_voxel_volume():
     phi, g = _ball(40, 0.0, 0.5)  # an eighth of a ball in the corner of the box
-    v, f = isosurface(phi, g, 0.0, outside=1.0)
+    _, f = isosurface(phi, g, 0.0, outside=1.0)
     assert is_closed(f)
     mask = (phi < 0).astype(float)
     vm, fm = isosurface(mask, g, 0.5, outside=0.0)

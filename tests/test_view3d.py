@@ -15,7 +15,6 @@ import ergoprobe as ep
 from ergoprobe.grid import Grid
 
 
-
 def test_isosurface_of_a_ball_has_its_area():
     from ergoprobe.plot.view3d import isosurface
 

@@ -135,7 +135,25 @@ def _parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="redraw the figures of a saved run directory")
     pl.add_argument("run_dir", type=Path)
     pl.add_argument("--animate", action="store_true")
+    _add_export_parser(sub)
     return p
+
+
+def _add_export_parser(sub: argparse._SubParsersAction) -> None:
+    x = sub.add_parser("export", help="write a saved run's estimate as a mesh (3D) or polygons with holes (2D)")
+    x.add_argument("run_dir", type=Path, metavar="RUN_DIR")
+    x.add_argument(
+        "--format", required=True, metavar="FMT", help="3D: stl, ply or obj (closed mesh); 2D: geojson, svg or csv"
+    )
+    x.add_argument("--out", type=Path, default=None, help="output file (default RUN_DIR/estimate.FMT)")
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from ergoprobe.export import export_run
+
+    path, line = export_run(args.run_dir, args.format.lower(), args.out)
+    print(f"wrote {path}: {line}")
+    return 0
 
 
 def _cmd_scenes() -> int:
@@ -459,6 +477,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_compare(args)
         if args.command == "estimate":
             return _cmd_estimate(args)
+        if args.command == "export":
+            return _cmd_export(args)
         if args.command == "plot":
             if not (args.run_dir / "result.npz").exists():
                 raise ConfigError("not a run directory (no result.npz)", source=str(args.run_dir))
