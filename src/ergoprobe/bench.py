@@ -4,11 +4,14 @@ Every fast path is timed beside its in-repo reference in the same process, so ea
 is a ratio taken in one run on the same (shared, noisy) machine: the eSAC reference is the
 straightforward loop over the horizon (``ESACConfig(fast=False)``), the estimator reference is
 ``svm-paper`` (scikit-learn's ``SVC`` + 5-fold sigmoid calibration refitted on every raw
-sample). All timings run with one BLAS thread, like the closed loop.
+sample); the 3D update's reference is today's straightforward path (the feature map on every
+training cell, 10 CG steps: ``svm.operator = "grid"``, ``svm.cg_steps_3d = None``). All
+timings run with one BLAS thread, like the closed loop.
 
 The JSON keys are an interface (other tools read them): ``esac_step_ms``,
-``esac_step_ms_reference``, ``estimator_update_ms``, ``estimator_update_ms_paper``, ``iou``,
-``iou_paper``, ``run_wall_s``; see ``benchmarks/README.md``.
+``esac_step_ms_reference``, ``estimator_update_ms``, ``estimator_update_ms_paper``,
+``estimator_update_ms_reference`` (3D), ``iou``, ``iou_paper``, ``run_wall_s``,
+``run_wall_s_reference``; see ``benchmarks/README.md``.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import platform
 import statistics
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -39,6 +42,8 @@ from ergoprobe.world.scene import load_scene
 ESAC_CASES = {"2d_25": (2, 5), "2d_100": (2, 10), "2d_400": (2, 20), "3d_125": (3, 5), "3d_1000": (3, 10)}
 #: ``estimator_update_ms`` keys: (raw samples, noisy).
 ESTIMATOR_CASES = {"clean_1000": (1000, False), "clean_8000": (8000, False), "noisy_8000": (8000, True)}
+#: The 3D case: the torus run of this many seconds (``estimator_update_ms["torus_40s"]``, ``run_wall_s``).
+TORUS_S = 40.0
 
 
 @dataclass(frozen=True)
@@ -159,13 +164,13 @@ def estimator_case(X: np.ndarray, y: np.ndarray, updates: int, paper_reps: int) 
 
 
 # -- whole runs ---------------------------------------------------------------------------------------
-def _timed_square(cfg: RunConfig) -> tuple[float, Any, dict[str, float]]:
-    """Wall seconds of the square under ``cfg`` (seed 0), its result, and where the loop's
-    time went: controller, estimator, the rest of each tick (world and loop), after the loop."""
+def _timed_square(cfg: RunConfig, scene: str = "square") -> tuple[float, Any, dict[str, float]]:
+    """Wall seconds of ``scene`` (the square) under ``cfg`` (seed 0), its result, and where the
+    loop's time went: controller, estimator, the rest of each tick (world and loop), after the loop."""
     from ergoprobe.sim import simulate
 
     t = time.perf_counter()
-    r = simulate(load_scene("square"), cfg, seed=0)
+    r = simulate(load_scene(scene), cfg, seed=0)
     wall = time.perf_counter() - t
     a = r.arrays
     est, ctrl, steps = float(a["est_ms"].sum()) / 1e3, float(a["ctrl_ms"].sum()) / 1e3, float(a["step_ms"].sum()) / 1e3
@@ -204,6 +209,48 @@ def run_arm() -> tuple[float, dict[str, float]] | None:
         "real_time_factor": float(r.metrics["real_time_factor"]),
         "area_error": float(r.metrics["area_error"]),
     }
+
+
+def torus_config(reference: bool) -> RunConfig:
+    """The torus run of the bench: today's defaults, or the 3D update's reference path."""
+    cfg = RunConfig(duration=TORUS_S)
+    if reference:
+        cfg = cfg.replace(svm=replace(cfg.svm, operator="grid", cg_steps_3d=None))
+    return cfg
+
+
+def run_torus(reference: bool = False) -> tuple[float, Any, dict[str, float]]:
+    """Wall seconds of the 40 s torus run (seed 0), its result and where the time went."""
+    wall, r, parts = _timed_square(torus_config(reference), scene="torus")
+    return wall, r, {**parts, "volume_iou": float(r.metrics["volume_iou"])}
+
+
+def estimator_torus(X: np.ndarray, y: np.ndarray, updates: int) -> tuple[float, float, float]:
+    """``(ms, reference ms, max |P - P_reference|)`` of the 3D update on a torus run's samples.
+
+    The samples (those the run's estimator received, in order) stream in by tens; the last
+    ``updates`` updates (``partial_fit``, the posterior on the 32^3 target grid, the target)
+    are timed, for the default 3D update and for the reference path, which see the same samples.
+    """
+    from ergoprobe.registry import ESTIMATORS
+
+    scene = load_scene("torus")
+    tg = Grid.regular(scene.bounds, RunConfig().target_cells_3d)
+    out = []
+    for reference in (False, True):
+        cfg = torus_config(reference)
+        est = ESTIMATORS.get(cfg.estimator).factory(scene.bounds, cfg)
+        head = len(X) - 10 * updates
+        for j in range(0, head, 10):
+            est.partial_fit(X[j : j + 10], y[j : j + 10])
+        times = []
+        for j in range(head, len(X), 10):
+            t = time.perf_counter()
+            est.partial_fit(X[j : j + 10], y[j : j + 10])
+            P = est.target(tg, est.grid_proba(tg))
+            times.append(time.perf_counter() - t)
+        out.append((1e3 * statistics.median(times), P))
+    return out[0][0], out[1][0], float(np.abs(out[0][1] - out[1][1]).max())
 
 
 def run_hour() -> tuple[float, float]:
@@ -248,13 +295,14 @@ def run_bench(config: BenchConfig, log: Callable[[str], None] = print) -> dict[s
             log(f"estimator {key}: {f_ms:.2f} ms (paper {p_ms:.1f} ms)")
             if m == 8000:
                 out["iou"][key], out["iou_paper"][key] = f_iou, p_iou
+        _bench_torus(out, config, log)
         wall, parts = run_square()
-        out["run_wall_s"] = {"square_30s": wall}
+        out["run_wall_s"]["square_30s"] = wall
         out["run_breakdown_s"] = parts
         log(f"run square 30 s: {wall:.2f} s wall")
         if not config.quick:
             ref_wall, ref_parts = run_square(reference=True)
-            out["run_wall_s_reference"] = {"square_30s": ref_wall}
+            out["run_wall_s_reference"]["square_30s"] = ref_wall
             out["run_breakdown_s_reference"] = ref_parts
             log(f"run square 30 s, reference paths: {ref_wall:.1f} s wall")
         if not config.quick:
@@ -269,6 +317,26 @@ def run_bench(config: BenchConfig, log: Callable[[str], None] = print) -> dict[s
     return out
 
 
+def _bench_torus(out: dict[str, Any], config: BenchConfig, log: Callable[[str], None]) -> None:
+    """The 3D update and the 40 s torus run, each beside the reference path in the same session
+    (the reference run in full mode only)."""
+    wall, r, parts = run_torus()
+    out["run_wall_s"], out["run_wall_s_reference"] = {"torus_40s": wall}, {}
+    out["run_breakdown_s_torus"] = parts
+    log(f"run torus 40 s: {wall:.2f} s wall, volume IoU {parts['volume_iou']:.3f}")
+    if not config.quick:
+        ref_wall, _, ref_parts = run_torus(reference=True)
+        out["run_wall_s_reference"]["torus_40s"] = ref_wall
+        out["run_breakdown_s_torus_reference"] = ref_parts
+        log(f"run torus 40 s, reference path: {ref_wall:.2f} s wall, volume IoU {ref_parts['volume_iou']:.3f}")
+    a = r.arrays
+    f_ms, ref_ms, dP = estimator_torus(np.asarray(a["train_X"]), np.asarray(a["train_y"]), config.updates)
+    out["estimator_update_ms"]["torus_40s"] = f_ms
+    out["estimator_update_ms_reference"] = {"torus_40s": ref_ms}
+    out["estimator_torus_max_dP"] = dP
+    log(f"estimator torus_40s: {f_ms:.2f} ms (reference {ref_ms:.1f} ms, max |dP| {dP:.3f})")
+
+
 def _bench_arm(out: dict[str, Any], log: Callable[[str], None]) -> None:
     """The arm's 60 s square beside the point probe's 60 s square, in the same session."""
     arm = run_arm()
@@ -281,16 +349,22 @@ def _bench_arm(out: dict[str, Any], log: Callable[[str], None]) -> None:
     log(f"run square 60 s on the arm: {arm[0]:.1f} s wall (point probe {point:.1f} s)")
 
 
+def _reference_of(res: dict[str, Any], key: str) -> float:
+    """The reference time of an estimator case: ``svm-paper`` in 2D, today's path in 3D."""
+    paper = res.get("estimator_update_ms_paper", {})
+    return paper[key] if key in paper else res["estimator_update_ms_reference"][key]
+
+
 def ratios(res: dict[str, Any]) -> dict[str, float]:
     """Speed-ups (reference / fast) and the hour's drift (last / first minute)."""
     r: dict[str, float] = {}
     for key, v in res.get("esac_step_ms", {}).items():
         r[f"esac_{key}"] = res["esac_step_ms_reference"][key] / v
     for key, v in res.get("estimator_update_ms", {}).items():
-        r[f"estimator_{key}"] = res["estimator_update_ms_paper"][key] / v
+        r[f"estimator_{key}"] = _reference_of(res, key) / v
     w = res.get("run_wall_s", {})
-    if "run_wall_s_reference" in res:
-        r["run_square_30s"] = res["run_wall_s_reference"]["square_30s"] / w["square_30s"]
+    for key, ref in res.get("run_wall_s_reference", {}).items():
+        r[f"run_{key}"] = ref / w[key]
     if "arm_square_60s" in w:
         r["arm_over_point_square_60s"] = w["arm_square_60s"] / w["point_square_60s"]
     if "hour_first_min_step_ms" in w:
@@ -306,6 +380,8 @@ TARGETS = {
     ("ratios", "estimator_clean_8000"): (">=", 30.0),
     ("ratios", "estimator_noisy_8000"): (">=", 30.0),
     ("run_wall_s", "square_30s"): ("<=", 2.0),
+    ("estimator_update_ms", "torus_40s"): ("<=", 5.0),
+    ("run_wall_s", "torus_40s"): ("<=", 5.0),
     ("run_wall_s", "arm_square_60s"): ("<=", 20.0),
     ("ratios", "hour_last_over_first"): ("<=", 1.25),
 }
@@ -318,15 +394,16 @@ def table(res: dict[str, Any]) -> str:
         f, ref = res["esac_step_ms"][key], res["esac_step_ms_reference"][key]
         rows.append(f"| eSAC step (ms) | {key} | {f:.4f} | {ref:.3f} | {ref / f:.0f}x |")
     for key in res.get("estimator_update_ms", {}):
-        f, ref = res["estimator_update_ms"][key], res["estimator_update_ms_paper"][key]
+        f, ref = res["estimator_update_ms"][key], _reference_of(res, key)
         rows.append(f"| estimator update (ms) | {key} | {f:.2f} | {ref:.1f} | {ref / f:.0f}x |")
     for key in res.get("iou", {}):
         rows.append(f"| IoU | {key} | {res['iou'][key]:.3f} | {res['iou_paper'][key]:.3f} | |")
     w = res.get("run_wall_s", {})
-    if "square_30s" in w:
-        ref = res.get("run_wall_s_reference", {}).get("square_30s")
-        tail = f"{ref:.1f} | {ref / w['square_30s']:.0f}x" if ref else " | "
-        rows.append(f"| run wall (s) | square 30 s | {w['square_30s']:.2f} | {tail} |")
+    for key, name in (("square_30s", "square 30 s"), ("torus_40s", "torus 40 s")):
+        if key in w:
+            ref = res.get("run_wall_s_reference", {}).get(key)
+            tail = f"{ref:.1f} | {ref / w[key]:.1f}x" if ref else " | "
+            rows.append(f"| run wall (s) | {name} | {w[key]:.2f} | {tail} |")
     if "arm_square_60s" in w:
         a, p = w["arm_square_60s"], w["point_square_60s"]
         rows.append(f"| run wall (s) | square 60 s: arm / point probe | {a:.1f} | {p:.1f} | {a / p:.1f}x |")

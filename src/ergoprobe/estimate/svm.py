@@ -24,7 +24,7 @@ with the samples. Here the same kernel machine is trained in the primal, on a fi
 Evaluation off the training grid (the target grid, the evaluation grid, single points) uses
 the Nystroem extension ``k(x_i, grid_i) U_i S_i^(-1/2)``, exact at the grid nodes.
 The update cost depends on the grid, never on the number of samples.
-Depends on numpy.
+Depends on numpy and scipy (sparse).
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.sparse import csr_matrix
 
 from ergoprobe._threads import one_blas_thread
 from ergoprobe._types import Array, GridValues, Points
@@ -46,6 +47,8 @@ if TYPE_CHECKING:
     from ergoprobe.config import RunConfig
 
 WEIGHTS = ("count", "balanced", "sqrt", "one")
+OPERATORS = ("auto", "grid", "sampled")
+CG_STEPS = 10  # conjugate-gradient steps of one streaming update (2D)
 
 
 @dataclass(frozen=True)
@@ -66,6 +69,12 @@ class EstimatorConfig:
     sigma_3d, cell_3d
         The same in 3D scenes (``None``: as in 2D). 3D gets fewer samples per unit of
         surface in the same time, so a wider kernel spreads each contact further along it.
+    operator
+        Where the fast estimator's Newton iteration evaluates the feature map: ``auto``
+        (on the sampled cells in 3D, see :class:`SampledOperator`), ``grid`` (every training
+        cell, the straightforward path) or ``sampled``. The iterates are the same.
+    cg_steps_3d
+        Conjugate-gradient steps of one streaming update in 3D (2D: 10). ``None``: as in 2D.
     """
 
     sigma: float = 0.07
@@ -74,6 +83,8 @@ class EstimatorConfig:
     weight: str = "count"
     sigma_3d: float | None = 0.12
     cell_3d: float | None = 0.02
+    operator: str = "auto"
+    cg_steps_3d: int | None = 4
 
     def __post_init__(self) -> None:
         for name in ("sigma", "C", "cell", "sigma_3d", "cell_3d"):
@@ -84,6 +95,11 @@ class EstimatorConfig:
                 raise ConfigError(f"must be a positive number, got {v!r}", key=f"svm.{name}")
         if self.weight not in WEIGHTS:
             raise ConfigError(f"must be one of {', '.join(WEIGHTS)}, got {self.weight!r}", key="svm.weight")
+        if self.operator not in OPERATORS:
+            raise ConfigError(f"must be one of {', '.join(OPERATORS)}, got {self.operator!r}", key="svm.operator")
+        c = self.cg_steps_3d
+        if c is not None and (isinstance(c, bool) or not isinstance(c, int) or c < 1):
+            raise ConfigError(f"must be a positive integer or null, got {c!r}", key="svm.cg_steps_3d")
 
     def sigma_for(self, dim: int) -> float:
         """Kernel width in a ``dim``-dimensional scene."""
@@ -92,6 +108,10 @@ class EstimatorConfig:
     def cell_for(self, dim: int) -> float:
         """Deduplication cell side in a ``dim``-dimensional scene."""
         return self.cell_3d if dim == 3 and self.cell_3d is not None else self.cell
+
+    def cg_steps_for(self, dim: int) -> int:
+        """Conjugate-gradient steps of one streaming update in a ``dim``-dimensional scene."""
+        return self.cg_steps_3d if dim == 3 and self.cg_steps_3d is not None else CG_STEPS
 
 
 #: The defaults of the estimator settings, which the constructors share.
@@ -153,6 +173,87 @@ def rbf_1d(a: Array, b: Array, sigma: float) -> Array:
     return np.exp(-((a[:, None] - b[None, :]) ** 2) / sigma**2)
 
 
+def _lead_products(V: np.ndarray, mats: list[Array]) -> np.ndarray:
+    """``V x_1 M_1 ... x_(n-1) M_(n-1)`` (every axis but the last), by contiguous matrix products."""
+    if V.ndim == 2:
+        return mats[0] @ V
+    r1, r2, r3 = V.shape
+    T = (mats[0] @ V.reshape(r1, r2 * r3)).reshape(-1, r2, r3)
+    return np.matmul(mats[1], T)
+
+
+class GridOperator:
+    """The feature map ``Phi`` on every cell of the training grid: the straightforward path.
+
+    ``forward(V)`` is ``phi_hat - b`` on the grid (``V x_i P_i``), ``adjoint(r)`` is
+    ``Phi^T r`` and ``diagonal(D)`` the diagonal of ``Phi^T diag(D) Phi``.
+    """
+
+    def __init__(self, P: list[Array]):
+        self.P = P
+        self.Pt = [p.T for p in P]
+        self.PT2 = [(p * p).T for p in P]
+
+    def forward(self, V: np.ndarray) -> np.ndarray:
+        return mode_products(V, self.P)
+
+    def adjoint(self, r: np.ndarray) -> np.ndarray:
+        return mode_products(r, self.Pt)
+
+    def diagonal(self, D: np.ndarray) -> np.ndarray:
+        return mode_products(D, self.PT2)
+
+
+class SampledOperator:
+    """The feature map ``Phi`` restricted to the training cells that hold samples.
+
+    Every other cell has zero loss weight, so it adds nothing to the objective, its gradient
+    or its Hessian: the Newton iteration on these cells alone is the one on the whole grid.
+    The product runs densely over the leading axes (small: ``N_1 x r_2 x r_3`` then
+    ``N_1 x N_2 x r_3``) and only at the sampled cells along the last axis, where the dense
+    product costs most (``N^3 r``). The adjoint sums each grid line's cells
+    (a sparse line-by-cell matrix) before the dense products back.
+
+    Parameters
+    ----------
+    P
+        ``(N_i, r_i)`` per-axis feature maps.
+    cells
+        ``(m,)`` sorted flat indices of the sampled cells in the grid of shape ``(N_1, ..., N_n)``.
+    """
+
+    def __init__(self, P: list[Array], cells: np.ndarray):
+        shape = tuple(p.shape[0] for p in P)
+        idx = np.unravel_index(cells, shape)
+        self.cells, self.P, self.lead = cells, P, shape[:-1]
+        self.Pt = [p.T.copy() for p in P[:-1]]
+        self.Pt2 = [(p * p).T.copy() for p in P[:-1]]
+        self.line = np.ravel_multi_index(idx[:-1], self.lead)  # (m,) the cell's grid line
+        m, n_lines = len(cells), int(np.prod(self.lead))
+        indptr = np.searchsorted(self.line, np.arange(n_lines + 1))
+        self.S = csr_matrix((np.ones(m), np.arange(m), indptr), shape=(n_lines, m))
+        self.last = np.ascontiguousarray(P[-1][idx[-1]])  # (m, r_n)
+        self.last2 = self.last * self.last
+
+    def forward(self, V: np.ndarray) -> np.ndarray:
+        T = _lead_products(V, self.P[:-1]).reshape(-1, V.shape[-1])
+        return np.einsum("cz,cz->c", T[self.line], self.last)
+
+    def _back(self, r: np.ndarray, last: np.ndarray, Pt: list[Array]) -> np.ndarray:
+        self.S.data = r  # the cells are sorted by line, so CSR order is cell order
+        U = (self.S @ last).reshape(*self.lead, last.shape[1])  # each line's cells summed
+        if len(Pt) == 1:
+            return Pt[0] @ U
+        T = np.matmul(Pt[1], U)  # (N_1, r_2, r_3)
+        return (Pt[0] @ T.reshape(T.shape[0], -1)).reshape(Pt[0].shape[0], *T.shape[1:])
+
+    def adjoint(self, r: np.ndarray) -> np.ndarray:
+        return self._back(r, self.last, self.Pt)
+
+    def diagonal(self, D: np.ndarray) -> np.ndarray:
+        return self._back(D, self.last2, self.Pt2)
+
+
 class FastSVM:
     """RBF SVM trained in the primal on a grid, with our own Platt fit (eqs. 10-12).
 
@@ -185,6 +286,12 @@ class FastSVM:
     exact_share
         A :meth:`partial_fit` batch larger than this share of the samples already seen is
         fitted to convergence, like :meth:`fit`.
+    operator, sampled_share
+        Where the Newton iteration evaluates the feature map: ``"grid"`` on every training
+        cell (:class:`GridOperator`, the straightforward path), ``"sampled"`` on the cells that
+        hold samples (:class:`SampledOperator`; the same iterates, as every other cell has zero
+        loss weight) or ``"auto"``: sampled in 3D while those cells are at most
+        ``sampled_share`` of the grid.
 
     Attributes
     ----------
@@ -196,6 +303,8 @@ class FastSVM:
         The counted samples; ``None`` before the first fit.
     V_, intercept_, A_, B_ : numpy.ndarray, float
         Kernel expansion in the grid's feature space, its intercept and Platt's ``A, B``.
+    operator_ : str
+        The operator the last fit used (``"grid"`` or ``"sampled"``).
 
     :meth:`fit` forgets everything from earlier fits (scikit-learn's rule); the parameters
     are never changed.
@@ -219,9 +328,11 @@ class FastSVM:
         bounds: Array | None = None,
         rank_tol: float = 1e-9,
         newton_steps: int = 1,
-        cg_steps: int = 10,
+        cg_steps: int = CG_STEPS,
         tol: float = 0.1,
         exact_share: float = 0.05,
+        operator: str = "auto",
+        sampled_share: float = 0.3,
     ):
         if weight not in WEIGHTS:
             raise ValueError(f"weight must be one of {', '.join(WEIGHTS)}, got {weight!r}")
@@ -238,6 +349,10 @@ class FastSVM:
         self.cg_steps = int(cg_steps)
         self.tol = float(tol)
         self.exact_share = float(exact_share)
+        if operator not in OPERATORS:
+            raise ValueError(f"operator must be one of {', '.join(OPERATORS)}, got {operator!r}")
+        self.operator = operator
+        self.sampled_share = float(sampled_share)
         self._reset()
 
     def _reset(self) -> None:
@@ -247,6 +362,7 @@ class FastSVM:
         self.store_: CellStore | None = None
         self._platt: tuple[float, float] | None = None
         self._ext: dict[tuple, list[Array]] = {}
+        self._sampled: SampledOperator | None = None
 
     # -- data ----------------------------------------------------------------------------------
     def _setup(self, X: Points) -> CellStore:
@@ -268,6 +384,7 @@ class FastSVM:
             self.V_ = np.zeros(tuple(P.shape[1] for P in self.P_))
             self.intercept_ = -1.0
             self._ext = {}
+            self._sampled = None
         return self.store_
 
     def fit(self, X: Points, y: Array) -> FastSVM:
@@ -317,14 +434,15 @@ class FastSVM:
             self.rate_ = (n_pos + 1.0) / (n_all + 2.0)
             return self
         w0, w1 = self._weights(n0, n1)
+        op, w0, w1 = self._operator(n0 + n1, w0, w1)
         if exact:
             budget = (50, 10 * max(self.V_.shape), 1e-2)
         else:
             budget = (self.newton_steps, self.cg_steps, self.tol)
-        self.newton_steps_, self.cg_steps_ = self._newton(self.C * w0, self.C * w1, *budget)
+        self.newton_steps_, self.cg_steps_ = self._newton(op, self.C * w0, self.C * w1, *budget)
         self.fitted_ = True
         f = self.f_train_
-        pos, neg = n1 > 0, n0 > 0
+        pos, neg = w1 > 0, w0 > 0
         fs = np.concatenate([f[pos], f[neg]])
         ys = np.concatenate([np.ones(int(pos.sum()), dtype=np.int8), np.zeros(int(neg.sum()), dtype=np.int8)])
         ws = np.concatenate([w1[pos], w0[neg]])
@@ -333,20 +451,47 @@ class FastSVM:
         self.n_train_ = int(pos.sum() + neg.sum())
         return self
 
-    def _newton(self, c0: GridValues, c1: GridValues, max_newton: int, max_cg: int, tol: float) -> tuple[int, int]:
+    def _operator(
+        self, counts: GridValues, w0: GridValues, w1: GridValues
+    ) -> tuple[GridOperator | SampledOperator, np.ndarray, np.ndarray]:
+        """The feature map the Newton iteration uses, with the loss weights on its cells.
+
+        ``operator = "auto"``: on the sampled cells alone in 3D while they are at most
+        ``sampled_share`` of the grid (the dense grid product costs ``N^3 r``, the sampled
+        one about ``N^2 r^2`` plus ``m r``), else on the whole grid.
+        """
+        cells = np.flatnonzero(counts.ravel() > 0)
+        mode = self.operator
+        if mode == "auto":
+            sparse = counts.ndim == 3 and cells.size <= self.sampled_share * counts.size
+            mode = "sampled" if sparse else "grid"
+        self.operator_ = mode
+        if mode == "grid":
+            return GridOperator(self.P_), w0, w1
+        op = self._sampled
+        if op is None or not np.array_equal(op.cells, cells):  # new cells: a new structure
+            op = self._sampled = SampledOperator(self.P_, cells)
+        return op, w0.ravel()[cells], w1.ravel()[cells]
+
+    def _newton(
+        self,
+        op: GridOperator | SampledOperator,
+        c0: np.ndarray,
+        c1: np.ndarray,
+        max_newton: int,
+        max_cg: int,
+        tol: float,
+    ) -> tuple[int, int]:
         """Minimise ``|V|^2/2 + eps b^2/2 + sum c1 (1 - f)_+^2/2 + c0 (1 + f)_+^2/2`` from the current iterate.
 
-        ``f = V x_i P_i + b`` on the training grid; ``c0, c1`` the per-cell loss weights. At most
-        ``max_newton`` Newton steps, each with at most ``max_cg`` CG steps or to the residual
-        ``tol |gradient|``; converged when the gradient falls below ``1e-7`` of the first one.
-        Returns the Newton and conjugate-gradient steps taken.
+        ``f = V x_i P_i + b`` on the operator's cells (``op.forward``); ``c0, c1`` the per-cell
+        loss weights there. At most ``max_newton`` Newton steps, each with at most ``max_cg``
+        CG steps or to the residual ``tol |gradient|``; converged when the gradient falls below
+        ``1e-7`` of the first one. Returns the Newton and conjugate-gradient steps taken.
         """
-        P = self.P_
-        Pt = [p.T for p in P]
-        PT2 = [(p * p).T for p in P]
         eps = 1e-6  # keeps the intercept's direction positive definite
         V, b = self.V_, self.intercept_
-        f = mode_products(V, P) + b
+        f = op.forward(V) + b
         obj = self._objective(V, b, f, c0, c1, eps)
         cg_total = 0
         g_first = None
@@ -359,17 +504,17 @@ class FastSVM:
             # Newton step d = [dV, db] from (I + Phi^T D Phi) d = -gradient, by Jacobi-preconditioned CG;
             # the gradient is [V, eps b] + Phi^T (D f - R) with R = c1 a1 - c0 a0
             G = D * f - (c1 * a1 - c0 * a0)
-            gV, gb = V + mode_products(G, Pt), eps * b + float(G.sum())
-            M_V = 1.0 + mode_products(D, PT2)
+            gV, gb = V + op.adjoint(G), eps * b + float(G.sum())
+            M_V = 1.0 + op.diagonal(D)
             M_b = eps + float(D.sum())
             gnorm = np.sqrt(float(np.vdot(gV, gV)) + gb * gb)
             g_first = gnorm if g_first is None else g_first
             if gnorm <= 1e-7 * g_first or gnorm <= 1e-12:
                 break
-            dV, db, n_cg = self._pcg((D, P, Pt, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm)
+            dV, db, n_cg = self._pcg((D, op, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm)
             cg_total += n_cg
             # backtracking on the exact (piecewise quadratic, convex) objective; f is affine in t
-            df = mode_products(dV, P) + db
+            df = op.forward(dV) + db
             t, new = self._backtrack((V, b, f), (dV, db, df), obj, c0, c1, eps)
             if new > obj:
                 break
@@ -390,16 +535,16 @@ class FastSVM:
 
     @staticmethod
     def _hess_product(
-        system: tuple[GridValues, list[Array], list[Array], float], V: np.ndarray, b: float
+        system: tuple[np.ndarray, GridOperator | SampledOperator, float], V: np.ndarray, b: float
     ) -> tuple[np.ndarray, float]:
-        """The Newton matrix ``I + Phi^T D Phi`` (``system = (D, P, P^T, eps)``) applied to ``[V, b]``."""
-        D, P, Pt, eps = system
-        r = D * (mode_products(V, P) + b)
-        return V + mode_products(r, Pt), eps * b + float(r.sum())
+        """The Newton matrix ``I + Phi^T D Phi`` (``system = (D, Phi, eps)``) applied to ``[V, b]``."""
+        D, op, eps = system
+        r = D * (op.forward(V) + b)
+        return V + op.adjoint(r), eps * b + float(r.sum())
 
     @staticmethod
     def _pcg(
-        system: tuple[GridValues, list[Array], list[Array], float],
+        system: tuple[np.ndarray, GridOperator | SampledOperator, float],
         gV: np.ndarray,
         gb: float,
         precond: tuple[np.ndarray, float],
@@ -528,4 +673,12 @@ class FastSVM:
 def make_fast_svm(bounds: Array, config: RunConfig) -> FastSVM:
     """The bounded-cost grid SVM + Platt estimate."""
     s, dim = config.settings("svm"), bounds.shape[0]
-    return FastSVM(sigma=s.sigma_for(dim), C=s.C, cell=s.cell_for(dim), weight=s.weight, bounds=bounds)
+    return FastSVM(
+        sigma=s.sigma_for(dim),
+        C=s.C,
+        cell=s.cell_for(dim),
+        weight=s.weight,
+        bounds=bounds,
+        cg_steps=s.cg_steps_for(dim),
+        operator=s.operator,
+    )
