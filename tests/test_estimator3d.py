@@ -98,10 +98,20 @@ def test_short_3d_updates_track_the_converged_fit(torus_samples):
     assert (a & b).sum() / (a | b).sum() > 0.97
 
 
+def test_3d_grid_decision_equals_pointwise(torus_samples):
+    X, y = torus_samples
+    est = FastSVM(sigma=0.12, cell=0.02, bounds=BOX, rank_tol=1e-6).fit(X[:800], y[:800])
+    g = Grid(BOX, (7, 5, 6))
+    np.testing.assert_allclose(est.grid_decision(g).ravel(), est.decision_function(g.points), rtol=1e-10, atol=1e-10)
+    assert [p.shape[1] for p in est.P_] == [22, 22, 22]  # the coarser feature map of svm.rank_tol_3d
+
+
 def test_settings_of_the_3d_update():
     s = EstimatorConfig()
     assert s.cg_steps_for(3) == 4 and s.cg_steps_for(2) == 10
     assert EstimatorConfig(cg_steps_3d=None).cg_steps_for(3) == 10
+    assert s.rank_tol_for(3) == 1e-6 and s.rank_tol_for(2) == 1e-9
+    assert EstimatorConfig(rank_tol_3d=None).rank_tol_for(3) == 1e-9
     with pytest.raises(ConfigError, match=r"svm\.operator"):
         EstimatorConfig(operator="sparse")
     with pytest.raises(ConfigError, match=r"svm\.cg_steps_3d"):

@@ -5,7 +5,8 @@ is a ratio taken in one run on the same (shared, noisy) machine: the eSAC refere
 straightforward loop over the horizon (``ESACConfig(fast=False)``), the estimator reference is
 ``svm-paper`` (scikit-learn's ``SVC`` + 5-fold sigmoid calibration refitted on every raw
 sample); the 3D update's reference is today's straightforward path (the feature map on every
-training cell, 10 CG steps: ``svm.operator = "grid"``, ``svm.cg_steps_3d = None``). All
+training cell, 10 CG steps, 28 feature columns per axis: ``svm.operator = "grid"``,
+``svm.cg_steps_3d = None``, ``svm.rank_tol_3d = None``). All
 timings run with one BLAS thread, like the closed loop.
 
 The JSON keys are an interface (other tools read them): ``esac_step_ms``,
@@ -215,7 +216,7 @@ def torus_config(reference: bool) -> RunConfig:
     """The torus run of the bench: today's defaults, or the 3D update's reference path."""
     cfg = RunConfig(duration=TORUS_S)
     if reference:
-        cfg = cfg.replace(svm=replace(cfg.svm, operator="grid", cg_steps_3d=None))
+        cfg = cfg.replace(svm=replace(cfg.svm, operator="grid", cg_steps_3d=None, rank_tol_3d=None))
     return cfg
 
 

@@ -49,6 +49,7 @@ if TYPE_CHECKING:
 WEIGHTS = ("count", "balanced", "sqrt", "one")
 OPERATORS = ("auto", "grid", "sampled")
 CG_STEPS = 10  # conjugate-gradient steps of one streaming update (2D)
+RANK_TOL = 1e-9  # relative eigenvalue cut of the per-axis feature maps (2D)
 
 
 @dataclass(frozen=True)
@@ -75,6 +76,11 @@ class EstimatorConfig:
         cell, the straightforward path) or ``sampled``. The iterates are the same.
     cg_steps_3d
         Conjugate-gradient steps of one streaming update in 3D (2D: 10). ``None``: as in 2D.
+    rank_tol_3d
+        In 3D, eigenvalues of the per-axis Gram matrices below this share of the largest are
+        dropped from the feature map (2D: ``1e-9``; ``None``: as in 2D). ``1e-6`` keeps 22 of
+        50 columns per axis at ``sigma_3d = 0.12`` instead of 28 and moves the converged
+        posterior of the 40 s torus by at most 5e-5.
     """
 
     sigma: float = 0.07
@@ -85,9 +91,10 @@ class EstimatorConfig:
     cell_3d: float | None = 0.02
     operator: str = "auto"
     cg_steps_3d: int | None = 4
+    rank_tol_3d: float | None = 1e-6
 
     def __post_init__(self) -> None:
-        for name in ("sigma", "C", "cell", "sigma_3d", "cell_3d"):
+        for name in ("sigma", "C", "cell", "sigma_3d", "cell_3d", "rank_tol_3d"):
             v = getattr(self, name)
             if v is None and name.endswith("_3d"):
                 continue
@@ -108,6 +115,10 @@ class EstimatorConfig:
     def cell_for(self, dim: int) -> float:
         """Deduplication cell side in a ``dim``-dimensional scene."""
         return self.cell_3d if dim == 3 and self.cell_3d is not None else self.cell
+
+    def rank_tol_for(self, dim: int) -> float:
+        """Relative eigenvalue cut of the per-axis feature maps in a ``dim``-dimensional scene."""
+        return self.rank_tol_3d if dim == 3 and self.rank_tol_3d is not None else RANK_TOL
 
     def cg_steps_for(self, dim: int) -> int:
         """Conjugate-gradient steps of one streaming update in a ``dim``-dimensional scene."""
@@ -326,7 +337,7 @@ class FastSVM:
         cell: float = _DEFAULTS.cell,
         weight: str = _DEFAULTS.weight,
         bounds: Array | None = None,
-        rank_tol: float = 1e-9,
+        rank_tol: float = RANK_TOL,
         newton_steps: int = 1,
         cg_steps: int = CG_STEPS,
         tol: float = 0.1,
@@ -656,7 +667,11 @@ class FastSVM:
         """``phi_hat`` at the cell centres of a tensor grid by separable products, ``grid.shape``."""
         if not self.fitted_:
             return np.full(grid.shape, -1.0)
-        return mode_products(self.V_, self._extension(grid)) + self.intercept_
+        ext = self._extension(grid)
+        if self.V_.ndim == 3:  # contiguous matrix products: the sums of mode_products, without its copies
+            T = _lead_products(self.V_, ext[:2])
+            return (T.reshape(-1, T.shape[-1]) @ ext[2].T).reshape(grid.shape) + self.intercept_
+        return mode_products(self.V_, ext) + self.intercept_
 
     def grid_proba(self, grid: Grid) -> GridValues:
         """``P(y=1|x)`` at the cell centres of ``grid``, ``grid.shape``."""
@@ -681,4 +696,5 @@ def make_fast_svm(bounds: Array, config: RunConfig) -> FastSVM:
         bounds=bounds,
         cg_steps=s.cg_steps_for(dim),
         operator=s.operator,
+        rank_tol=s.rank_tol_for(dim),
     )
