@@ -118,3 +118,24 @@ def test_settings_of_the_3d_update():
         EstimatorConfig(cg_steps_3d=0)
     with pytest.raises(ValueError, match="operator"):
         FastSVM(operator="dense")
+
+
+def test_bench_times_the_3d_update_beside_its_reference(torus_samples):
+    from ergoprobe.bench import estimator_torus, ratios, table
+
+    X, y = torus_samples
+    f_ms, ref_ms, dP = estimator_torus(X[:400], y[:400], updates=2)
+    assert f_ms > 0 and ref_ms > 0 and 0 <= dP < 0.02  # the same samples: nearly the same posterior
+    res = {
+        "estimator_update_ms": {"torus_40s": 4.0},
+        "estimator_update_ms_reference": {"torus_40s": 40.0},
+        "run_wall_s": {"torus_40s": 6.0},
+        "run_wall_s_reference": {"torus_40s": 15.0},
+    }
+    r = ratios(res)
+    assert r["estimator_torus_40s"] == 10.0 and r["run_torus_40s"] == 2.5
+    text = table(res)
+    assert "| estimator update (ms) | torus_40s | 4.00 | 40.0 | 10x |" in text
+    assert "| run wall (s) | torus 40 s | 6.00 | 15.0 | 2.5x |" in text
+    assert "`estimator_update_ms[torus_40s]` = 4 <= 5: met" in text
+    assert "`run_wall_s[torus_40s]` = 6 <= 5: NOT met" in text

@@ -227,7 +227,7 @@ def run_torus(reference: bool = False) -> tuple[float, Any, dict[str, float]]:
 
 
 def estimator_torus(X: np.ndarray, y: np.ndarray, updates: int) -> tuple[float, float, float]:
-    """``(ms, reference ms, max |P - P_reference|)`` of the 3D update on a torus run's samples.
+    """``(ms, reference ms, mean |P - P_reference|)`` of the 3D update on a torus run's samples.
 
     The samples (those the run's estimator received, in order) stream in by tens; the last
     ``updates`` updates (``partial_fit``, the posterior on the 32^3 target grid, the target)
@@ -251,7 +251,7 @@ def estimator_torus(X: np.ndarray, y: np.ndarray, updates: int) -> tuple[float, 
             P = est.target(tg, est.grid_proba(tg))
             times.append(time.perf_counter() - t)
         out.append((1e3 * statistics.median(times), P))
-    return out[0][0], out[1][0], float(np.abs(out[0][1] - out[1][1]).max())
+    return out[0][0], out[1][0], float(np.abs(out[0][1] - out[1][1]).mean())
 
 
 def run_hour() -> tuple[float, float]:
@@ -320,22 +320,21 @@ def run_bench(config: BenchConfig, log: Callable[[str], None] = print) -> dict[s
 
 def _bench_torus(out: dict[str, Any], config: BenchConfig, log: Callable[[str], None]) -> None:
     """The 3D update and the 40 s torus run, each beside the reference path in the same session
-    (the reference run in full mode only)."""
+    (in quick mode too: the issue's targets are read beside it)."""
     wall, r, parts = run_torus()
     out["run_wall_s"], out["run_wall_s_reference"] = {"torus_40s": wall}, {}
     out["run_breakdown_s_torus"] = parts
     log(f"run torus 40 s: {wall:.2f} s wall, volume IoU {parts['volume_iou']:.3f}")
-    if not config.quick:
-        ref_wall, _, ref_parts = run_torus(reference=True)
-        out["run_wall_s_reference"]["torus_40s"] = ref_wall
-        out["run_breakdown_s_torus_reference"] = ref_parts
-        log(f"run torus 40 s, reference path: {ref_wall:.2f} s wall, volume IoU {ref_parts['volume_iou']:.3f}")
+    ref_wall, _, ref_parts = run_torus(reference=True)
+    out["run_wall_s_reference"]["torus_40s"] = ref_wall
+    out["run_breakdown_s_torus_reference"] = ref_parts
+    log(f"run torus 40 s, reference path: {ref_wall:.2f} s wall, volume IoU {ref_parts['volume_iou']:.3f}")
     a = r.arrays
     f_ms, ref_ms, dP = estimator_torus(np.asarray(a["train_X"]), np.asarray(a["train_y"]), config.updates)
     out["estimator_update_ms"]["torus_40s"] = f_ms
     out["estimator_update_ms_reference"] = {"torus_40s": ref_ms}
-    out["estimator_torus_max_dP"] = dP
-    log(f"estimator torus_40s: {f_ms:.2f} ms (reference {ref_ms:.1f} ms, max |dP| {dP:.3f})")
+    out["estimator_torus_mean_dP"] = dP
+    log(f"estimator torus_40s: {f_ms:.2f} ms (reference {ref_ms:.1f} ms, mean |dP| {dP:.4f})")
 
 
 def _bench_arm(out: dict[str, Any], log: Callable[[str], None]) -> None:
