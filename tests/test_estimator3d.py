@@ -108,7 +108,7 @@ def test_3d_grid_decision_equals_pointwise(torus_samples):
 
 def test_settings_of_the_3d_update():
     s = EstimatorConfig()
-    assert s.cg_steps_for(3) == 4 and s.cg_steps_for(2) == 10
+    assert s.cg_steps_for(3) == 10 and EstimatorConfig(cg_steps_3d=4).cg_steps_for(3) == 4
     assert EstimatorConfig(cg_steps_3d=None).cg_steps_for(3) == 10
     assert s.rank_tol_for(3) == 1e-6 and s.rank_tol_for(2) == 1e-9
     assert EstimatorConfig(rank_tol_3d=None).rank_tol_for(3) == 1e-9

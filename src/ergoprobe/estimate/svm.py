@@ -75,7 +75,9 @@ class EstimatorConfig:
         (on the sampled cells in 3D, see :class:`SampledOperator`), ``grid`` (every training
         cell, the straightforward path) or ``sampled``. The iterates are the same.
     cg_steps_3d
-        Conjugate-gradient steps of one streaming update in 3D (2D: 10). ``None``: as in 2D.
+        Conjugate-gradient steps of one streaming update in 3D; ``None``: as in 2D (10). Fewer
+        make the update cheaper but let the estimate lag: 4 gave the torus a median volume
+        IoU of 0.830 over 5 random starts against 0.885 with 10 (docs/3d.md).
     rank_tol_3d
         In 3D, eigenvalues of the per-axis Gram matrices below this share of the largest are
         dropped from the feature map (2D: ``1e-9``; ``None``: as in 2D). ``1e-6`` keeps 22 of
@@ -90,7 +92,7 @@ class EstimatorConfig:
     sigma_3d: float | None = 0.12
     cell_3d: float | None = 0.02
     operator: str = "auto"
-    cg_steps_3d: int | None = 4
+    cg_steps_3d: int | None = None
     rank_tol_3d: float | None = 1e-6
 
     def __post_init__(self) -> None:
