@@ -89,3 +89,26 @@ def test_torus_run_draws_its_figure_without_extras(no_extras, tmp_path, capsys):
     assert (tmp_path / "t" / "summary.png").stat().st_size > 20_000
     assert not (tmp_path / "t" / "view3d.html").exists()
     assert "needs plotly, pip install 'ergoprobe[view3d]'" in capsys.readouterr().out
+
+
+def test_mesh_scene_without_trimesh_fails_before_running(no_extras, tmp_path, capsys):
+    import json
+
+    from ergoprobe.cli import main
+    from ergoprobe.export import stl_bytes
+
+    phi, g = _ball(16, 0.5, 0.3)
+    (tmp_path / "ball.stl").write_bytes(stl_bytes(*isosurface(phi, g, 0.0, outside=1.0)))
+    scene = {
+        "name": "ball",
+        "dim": 3,
+        "bounds": [[0, 1]] * 3,
+        "start": [0.1, 0.1, 0.1],
+        "objects": [{"type": "mesh", "path": "ball.stl", "scale": 0.5, "translate": [0.25, 0.25, 0.25]}],
+    }
+    (tmp_path / "ball.json").write_text(json.dumps(scene))
+    out = tmp_path / "run"
+    assert main(["run", str(tmp_path / "ball.json"), "--duration", "30", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "needs trimesh: pip install 'ergoprobe[mesh]'" in err and "\n" not in err
+    assert not out.exists()  # said before anything was simulated
