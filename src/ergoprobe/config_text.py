@@ -85,7 +85,10 @@ def _value(v: Any) -> str:
     if isinstance(v, tuple | list):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     if isinstance(v, float):
-        return repr(v)  # the shortest text that reads back to the same float
+        text = repr(v)  # the shortest text that reads back to the same float
+        # YAML 1.1 (PyYAML) reads "1e-06" as a string: a float needs a dot
+        mant, e, exp = text.partition("e")
+        return f"{mant}.0e{exp}" if e and "." not in mant else text
     return json.dumps(v)
 
 
