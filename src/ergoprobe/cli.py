@@ -195,6 +195,7 @@ def _animate_arm(res: RunResult, path: Path) -> list[Path]:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from ergoprobe.config import RunConfig, load_config
+    from ergoprobe.record import prepare_output_dir
     from ergoprobe.sim import simulate
     from ergoprobe.world.scene import load_scene
 
@@ -219,6 +220,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         except ConfigError as exc:
             raise ConfigError(exc.message, source="argument", key=f"--{exc.key}" if exc.key else None) from None
     out = args.out or Path("runs") / f"{Path(scene.name).stem}-{args.seed}"
+    prepare_output_dir(out)  # a folder that cannot be written fails now, not after the run
 
     bar = None
     progress = None
@@ -258,8 +260,8 @@ def _print_metrics(m: dict[str, Any], name: str, seed: int, out: Path) -> None:
     """The run's summary lines: shape quality, then 3D or arm figures where the run has them."""
     det = sum(d is not None for d in m["detection_times"])
     print(
-        f"{name} seed {seed}: IoU {m['iou']:.3f}  area error {100 * m['area_error']:.1f} %  "
-        f"Hausdorff {m['hausdorff']:.3f}  detected {det}/{m['n_objects']}  "
+        f"{name} seed {seed}: IoU {_fmt(m['iou'])}  area error {_fmt(_pct(m['area_error']), 1)} %  "
+        f"Hausdorff {_fmt(m['hausdorff'])}  detected {det}/{m['n_objects']}  "
         f"contacts {m['n_contacts']}/{m['n_samples']}  "
         f"outside {m['fraction_outside_domain']:.3f}  wall {m['wall_time_s']:.1f} s  -> {out}"
     )
@@ -269,8 +271,8 @@ def _print_metrics(m: dict[str, Any], name: str, seed: int, out: Path) -> None:
             for h in m.get("torus_holes", [])
         )
         print(
-            f"  3D: volume IoU {m['volume_iou']:.3f}  volume error {100 * m['volume_error']:.1f} %  "
-            f"mean surface distance {m['surface_distance_mean']:.4f}{holes}"
+            f"  3D: volume IoU {_fmt(m['volume_iou'])}  volume error {_fmt(_pct(m['volume_error']), 1)} %  "
+            f"mean surface distance {_fmt(m['surface_distance_mean'], 4)}{holes}"
         )
     if "contact_detection" in m:
         cd = m["contact_detection"]
@@ -283,6 +285,10 @@ def _print_metrics(m: dict[str, Any], name: str, seed: int, out: Path) -> None:
 
 def _fmt(v: float | None, digits: int = 3) -> str:
     return "n/a" if v is None else f"{v:.{digits}f}"
+
+
+def _pct(v: float | None) -> float | None:
+    return None if v is None else 100 * v
 
 
 def _live_view(scene: Scene, cfg: RunConfig) -> tuple[Any, Any]:
@@ -419,6 +425,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     from ergoprobe.logs import load_log
     from ergoprobe.offline import estimate_log
     from ergoprobe.plot.replay import plot_replay
+    from ergoprobe.record import prepare_output_dir
     from ergoprobe.world.scene import load_scene
 
     bounds = _bounds_arg(args.bounds) if args.bounds is not None else None
@@ -428,6 +435,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     if bounds is not None and bounds.shape[0] != log.dim:
         raise ConfigError(f"a {log.dim}D log needs {2 * log.dim} numbers", source="argument", key="--bounds")
     out = args.out or Path("runs") / f"estimate-{args.log.stem}"
+    prepare_output_dir(out)
     result = estimate_log(log, cfg, bounds=bounds, scene=scene)
     result.save(out)
     plot_replay(result, out / "summary.png")

@@ -9,14 +9,10 @@ Depends on the component modules for their settings dataclasses.
 from __future__ import annotations
 
 import dataclasses
-import json
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from ergoprobe.control.esac import ESACConfig
 from ergoprobe.control.tracking import BaselineConfig
@@ -25,12 +21,15 @@ from ergoprobe.estimate import EstimatorConfig
 from ergoprobe.estimate.gp import GPConfig
 from ergoprobe.estimate.target import TargetConfig
 from ergoprobe.registry import CONTROLLERS, ESTIMATORS, WORLDS
+from ergoprobe.validate import Document, check_fields, check_instance, read_document, rule, short
 from ergoprobe.world.sensing import SensingConfig
 from ergoprobe.worlds.arm.config import ArmConfig
 from ergoprobe.worlds.point import PointConfig
 
 #: The named rules of ``RunConfig.estimate_level``.
 LEVEL_MODES = ("auto", "contacts", "surface")
+#: Longest run, simulated seconds (the memory of a run is checked apart, see :mod:`ergoprobe.budget`).
+MAX_DURATION = 86400.0
 
 
 @dataclass(frozen=True)
@@ -111,34 +110,34 @@ class RunConfig:
         Parameters of the GP estimator (``estimator = "gp"``), :class:`ergoprobe.estimate.gp.GPConfig`.
     """
 
-    duration: float = 30.0
-    dt: float = 0.01
-    estimator_rate: float = 10.0
-    K: int = 10
-    K_3d: int = 8
-    target_cells: int = 100
-    target_cells_3d: int = 32
-    eval_cells: int = 200
-    eval_cells_3d: int = 64
-    noise: float = 0.0
-    p_drop: float = 0.0
-    position_noise: float = 0.0
+    duration: float = field(default=30.0, metadata=rule(gt=0, le=MAX_DURATION, why="a day, the run budget"))
+    dt: float = field(default=0.01, metadata=rule(ge=1e-5, le=1.0))
+    estimator_rate: float = field(default=10.0, metadata=rule(gt=0, le=1e4))
+    K: int = field(default=10, metadata=rule(ge=2, le=64))
+    K_3d: int = field(default=8, metadata=rule(ge=2, le=24))
+    target_cells: int = field(default=100, metadata=rule(ge=2, le=2000))
+    target_cells_3d: int = field(default=32, metadata=rule(ge=2, le=160))
+    eval_cells: int = field(default=200, metadata=rule(ge=2, le=4000))
+    eval_cells_3d: int = field(default=64, metadata=rule(ge=2, le=256))
+    noise: float = field(default=0.0, metadata=rule(ge=0, lt=0.5))
+    p_drop: float = field(default=0.0, metadata=rule(ge=0, lt=1))
+    position_noise: float = field(default=0.0, metadata=rule(ge=0))
     sensing: SensingConfig = field(default_factory=SensingConfig)
     walls: bool = True
-    snapshot_every: float = 0.5
+    snapshot_every: float = field(default=0.5, metadata=rule(gt=0))
     controller: str = "esac"
     estimator: str = "svm"
     esac: ESACConfig = field(default_factory=ESACConfig)
     svm: EstimatorConfig = field(default_factory=EstimatorConfig)
     target: TargetConfig = field(default_factory=TargetConfig)
     gp: GPConfig = field(default_factory=GPConfig)
-    restitution: float = 0.8
-    blocked_depth: float = 0.01
-    blocked_depth_3d: float = 0.03
+    restitution: float = field(default=0.8, metadata=rule(ge=0, le=1))
+    blocked_depth: float = field(default=0.01, metadata=rule(ge=0))
+    blocked_depth_3d: float = field(default=0.03, metadata=rule(ge=0))
     gate_contacts: bool = True
     estimate_level: str | float = "auto"
-    level_width: float | None = None
-    threads: int = 1
+    level_width: float | None = field(default=None, metadata=rule(gt=0))
+    threads: int = field(default=1, metadata=rule(ge=1, le=1024))
     baselines: BaselineConfig = field(default_factory=BaselineConfig)
     world: str = "point"
     point: PointConfig = field(default_factory=PointConfig)
@@ -146,46 +145,23 @@ class RunConfig:
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        def positive(name: str) -> None:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v <= 0:
-                raise ConfigError(f"must be a positive number, got {v!r}", key=name)
-
-        for name in ("duration", "dt", "estimator_rate", "snapshot_every"):
-            positive(name)
-        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads < 1:
-            raise ConfigError(f"must be an integer >= 1, got {self.threads!r}", key="threads")
-        for name in ("K", "K_3d", "target_cells", "target_cells_3d", "eval_cells", "eval_cells_3d"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 2:
-                raise ConfigError(f"must be an integer >= 2, got {v!r}", key=name)
-        if not 0.0 <= self.noise < 0.5:
-            raise ConfigError(f"must be in [0, 0.5), got {self.noise}", key="noise")
-        if not 0.0 <= self.p_drop < 1.0:
-            raise ConfigError(f"must be in [0, 1), got {self.p_drop}", key="p_drop")
-        if not 0.0 <= self.restitution <= 1.0:
-            raise ConfigError(f"must be in [0, 1], got {self.restitution}", key="restitution")
-        if not isinstance(self.gate_contacts, bool):
-            raise ConfigError(f"must be true or false, got {self.gate_contacts!r}", key="gate_contacts")
-        for name in ("blocked_depth", "blocked_depth_3d"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0.0:
-                raise ConfigError(f"must be a number >= 0, got {v!r}", key=name)
-        if not self.position_noise >= 0.0:
-            raise ConfigError(f"must be >= 0, got {self.position_noise}", key="position_noise")
+        check_instance(self)  # type, finite, range of every scalar field, declared on the field
+        if not isinstance(self.extra, Mapping):
+            raise ConfigError(f"must be a mapping of settings tables, got {short(self.extra)}", key="extra")
         lev = self.estimate_level
         if lev not in LEVEL_MODES and (
             isinstance(lev, bool) or not isinstance(lev, int | float) or not 0.0 < lev < 1.0
         ):
-            msg = f"must be one of {', '.join(LEVEL_MODES)} or a number in (0, 1), got {lev!r}"
+            msg = f"must be one of {', '.join(LEVEL_MODES)} or a number in (0, 1), got {short(lev)}"
             raise ConfigError(msg, key="estimate_level")
-        w = self.level_width
-        if w is not None and (isinstance(w, bool) or not isinstance(w, int | float) or not w > 0):
-            raise ConfigError(f"must be a positive number or null, got {w!r}", key="level_width")
         for reg, name in ((CONTROLLERS, self.controller), (ESTIMATORS, self.estimator), (WORLDS, self.world)):
             reg.get(name)  # an unknown name is a ConfigError listing the registered ones
         if self.dt > self.esac.T:
             raise ConfigError(f"must be at most esac.T = {self.esac.T}, got {self.dt}", key="dt")
+        if self.steps < 1:
+            raise ConfigError(
+                f"must be at least one control period dt = {self.dt:g} s, got {self.duration:g}", key="duration"
+            )
         self._check_extra()
 
     def _check_extra(self) -> None:
@@ -260,15 +236,16 @@ def _tables() -> dict[str, type]:
 
 def _build(cls: type, data: Mapping[str, Any], source: str, prefix: str = "") -> Any:
     if not isinstance(data, Mapping):
-        raise ConfigError(f"must be a mapping, got {data!r}", source=source, key=prefix.rstrip(".") or None)
+        raise ConfigError(f"must be a mapping, got {short(data)}", source=source, key=prefix.rstrip(".") or None)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     tables = _tables() if cls is RunConfig else {}
     kwargs: dict[str, Any] = {}
     extra: dict[str, Any] = {}
     for key, val in data.items():
-        if key == "extra" or (key not in fields and key not in tables):
+        if not isinstance(key, str) or key == "extra" or (key not in fields and key not in tables):
             allowed = [f for f in fields if f != "extra"] + [t for t in tables if t not in fields]
-            raise ConfigError(f"unknown key; allowed: {', '.join(allowed)}", source=source, key=prefix + str(key))
+            name = key if isinstance(key, str) else short(key)
+            raise ConfigError(f"unknown key; allowed: {', '.join(allowed)}", source=source, key=prefix + name)
         if key in tables:
             expand = getattr(tables[key], "from_mapping", None)  # a preset name or table
             if expand is not None:
@@ -283,6 +260,10 @@ def _build(cls: type, data: Mapping[str, Any], source: str, prefix: str = "") ->
                 extra[key] = built
         else:
             kwargs[key] = tuple(val) if isinstance(val, list) else val
+    try:
+        check_fields(cls, kwargs, prefix)  # types and ranges first: no comparison of a string with a number
+    except ConfigError as exc:
+        raise ConfigError(exc.message, source=source, key=exc.key) from None
     if extra:
         kwargs["extra"] = extra
     try:
@@ -292,8 +273,10 @@ def _build(cls: type, data: Mapping[str, Any], source: str, prefix: str = "") ->
             exc.key if exc.key is None or exc.key.startswith(prefix) or not prefix else prefix + exc.key.split(".")[-1]
         )
         raise ConfigError(exc.message, source=source, key=key) from None
-    except TypeError as exc:
-        raise ConfigError(str(exc), source=source) from None
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ConfigError(
+            f"invalid settings: {short(str(exc), 120)}", source=source, key=prefix.rstrip(".") or None
+        ) from None
 
 
 _DEFAULT = RunConfig()
@@ -305,29 +288,18 @@ def config_from_dict(data: Mapping[str, Any], source: str = "config") -> RunConf
 
 
 def load_config(path: str | Path) -> RunConfig:
-    """Read a run configuration from a ``.toml``, ``.yaml``/``.yml`` or ``.json`` file."""
-    p = Path(path)
-    src = str(p)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise ConfigError(f"cannot read the file ({exc.strerror})", source=src) from None
-    suffix = p.suffix.lower()
-    try:
-        if suffix == ".toml":
-            data = tomllib.loads(text)
-        elif suffix == ".json":
-            data = json.loads(text)
-        elif suffix in (".yaml", ".yml"):
-            import yaml
+    """Read a run configuration from a ``.toml``, ``.yaml``/``.yml`` or ``.json`` file.
 
-            data = yaml.safe_load(text) or {}
-        else:
-            raise ConfigError("config files must end in .toml, .yaml, .yml or .json", source=src)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"does not parse: {exc}", source=src) from None
-    except Exception as exc:  # yaml.YAMLError without importing yaml at module level
-        if isinstance(exc, ConfigError):
-            raise
-        raise ConfigError(f"does not parse: {exc}", source=src) from None
-    return config_from_dict(data, source=src)
+    Every error is a one-line :class:`ConfigError` naming the file, the line where the
+    parser knows it, and the key (see :mod:`ergoprobe.validate`).
+    """
+    doc = read_document(path)
+    return config_from_document(doc)
+
+
+def config_from_document(doc: Document) -> RunConfig:
+    """A :class:`RunConfig` from a parsed file (errors located at their line)."""
+    try:
+        return config_from_dict(doc.data, source=doc.source)
+    except ConfigError as exc:
+        raise doc.located(exc) from None

@@ -15,8 +15,9 @@ import re
 from pathlib import Path
 from typing import Any
 
-from ergoprobe.config import RunConfig, _tables, load_config
+from ergoprobe.config import RunConfig, _tables, config_from_document
 from ergoprobe.errors import ConfigError
+from ergoprobe.validate import read_document
 
 FORMATS = ("toml", "yaml", "json")
 _WIDTH = 100
@@ -122,29 +123,11 @@ def defaults_text(fmt: str = "toml") -> str:
 def check_file(path: str | Path) -> str:
     """``"ok"`` when ``path`` is a valid configuration file or scene file (a mapping with
     ``objects``); else the :class:`ConfigError` naming the file and the key."""
-    p = Path(path)
-    if p.suffix.lower() in (".yaml", ".yml", ".json") and _is_scene(p):
-        from ergoprobe.world.scene import load_scene
+    doc = read_document(path)
+    if isinstance(doc.data, dict) and "objects" in doc.data:
+        from ergoprobe.world.scene import scene_from_document
 
-        load_scene(p)
+        scene_from_document(doc)
     else:
-        load_config(p)
+        config_from_document(doc)
     return "ok"
-
-
-def _is_scene(p: Path) -> bool:
-    """Whether the file holds a mapping with the key ``objects`` (a scene, not a run configuration)."""
-    try:
-        text = p.read_text()
-    except OSError:
-        return False
-    try:
-        if p.suffix.lower() == ".json":
-            data = json.loads(text)
-        else:
-            import yaml
-
-            data = yaml.safe_load(text)
-    except Exception:  # a file that does not parse is reported by the configuration loader
-        return False
-    return isinstance(data, dict) and "objects" in data

@@ -9,11 +9,16 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from ergoprobe.errors import ConfigError, OutputError
+from ergoprobe.validate import read_text
 
 #: The paper's snapshot times of Figs. 1, diffShapes and mult_obj, seconds.
 PAPER_TIMES = (0.1, 1.0, 2.0, 6.0, 11.0, 30.0)
@@ -34,24 +39,84 @@ def times_text(duration: float, times: tuple[float, ...] = PAPER_TIMES) -> str:
     return (", ".join(f"{t:g}" for t in ts[:-1]) + " and " if len(ts) > 1 else "") + f"{ts[-1]:g} s"
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+#: The temporary files of :func:`atomic_write_bytes`: ``.<name>.<random>.tmp`` beside the target.
+TMP_GLOB = ".*.tmp"
+
+
+def _write_error(path: Path, exc: OSError) -> OutputError:
+    why = exc.strerror or type(exc).__name__
+    return OutputError(f"cannot write the file ({why}); the files written before are unchanged", source=str(path))
+
+
+def atomic_write_bytes(path: Path, data: bytes, opener: Callable[..., Any] = os.fdopen) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename.
+
+    Parameters
+    ----------
+    path
+        The target; its folder is made if needed.
+    data
+        The bytes.
+    opener
+        Opens the temporary file's descriptor for writing (a test injects faults here).
+
+    Raises
+    ------
+    OutputError
+        On any OS error (disk full, read-only, permission): one line naming the file. The
+        target keeps its earlier content and the temporary file is removed.
+    """
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise _write_error(path, exc) from None
     try:
         # mkstemp makes the file owner-only; give it the permissions a plain open() would
         umask = os.umask(0)
         os.umask(umask)
         os.fchmod(fd, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as fh:
+        with opener(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise _write_error(path, exc) from None
         raise
+
+
+def prepare_output_dir(out: str | Path) -> Path:
+    """Make the results folder ``out`` and check that it can be written, before any work;
+    remove temporary files a killed earlier write left there.
+
+    Raises
+    ------
+    OutputError
+        ``out`` is a file (or ``/dev/null``), lies under a file, is read-only, not
+        permitted, or its name is too long: one line.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputError("is not a directory (give a folder for the results)", source=str(out))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=out, prefix=".ergoprobe-write-check.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise OutputError(f"cannot write results there ({why})", source=str(out)) from None
+    for stale in out.glob(TMP_GLOB):
+        try:
+            stale.unlink()
+        except OSError:
+            pass  # another process's, or gone already
+    return out
 
 
 def _json_default(o: Any) -> Any:
@@ -78,6 +143,19 @@ def atomic_write_json(path: Path, obj: Any) -> None:
 
     text = json.dumps(clean(json.loads(json.dumps(obj, default=_json_default))), indent=2)
     atomic_write_bytes(Path(path), (text + "\n").encode())
+
+
+def _why(exc: BaseException) -> str:
+    return " ".join(str(getattr(exc, "strerror", None) or exc or type(exc).__name__).split())[:120]
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(read_text(path))
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"is not valid JSON ({exc.msg})", source=str(path), line=exc.lineno) from None
+    except RecursionError:
+        raise ConfigError("is nested too deeply", source=str(path)) from None
 
 
 @dataclass
@@ -113,8 +191,7 @@ class RunResult:
 
     def save(self, out_dir: str | Path) -> Path:
         """Write ``config.json``, ``result.npz`` and ``metrics.json`` atomically."""
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
+        out = prepare_output_dir(out_dir)
         import io
 
         buf = io.BytesIO()
@@ -128,11 +205,16 @@ class RunResult:
     def load(cls, run_dir: str | Path) -> RunResult:
         """Read a run directory written by :meth:`save`."""
         d = Path(run_dir)
-        with np.load(d / "result.npz") as z:
-            arrays = {k: z[k] for k in z.files}
-        config = json.loads((d / "config.json").read_text())
-        metrics = json.loads((d / "metrics.json").read_text()) if (d / "metrics.json").exists() else {}
-        return cls(arrays, config, metrics)
+        try:
+            with np.load(d / "result.npz") as z:
+                arrays = {k: z[k] for k in z.files}
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise ConfigError(f"cannot read the run's arrays ({_why(exc)})", source=str(d / "result.npz")) from None
+        config = _read_json(d / "config.json")
+        metrics = _read_json(d / "metrics.json") if (d / "metrics.json").exists() else {}
+        if not isinstance(config, dict) or not ("log" in config or isinstance(config.get("scene"), dict)):
+            raise ConfigError("is not a run's configuration (a mapping with 'scene')", source=str(d / "config.json"))
+        return cls(arrays, config, metrics if isinstance(metrics, dict) else {})
 
     def plot(self, path: str | Path | None = None):
         """Draw the Fig. 1-style summary (see :func:`ergoprobe.plot.summary.plot_summary`)."""

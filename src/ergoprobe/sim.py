@@ -17,6 +17,7 @@ from threadpoolctl import threadpool_limits
 
 from ergoprobe._types import Array
 from ergoprobe.basis import FourierBasis
+from ergoprobe.budget import check_run
 from ergoprobe.config import RunConfig
 from ergoprobe.control.base import Controller
 from ergoprobe.dynamics import ControlAffine
@@ -94,6 +95,7 @@ def eval_grid_for(bounds: Array, config: RunConfig) -> Grid:
 def build(scene: Scene, config: RunConfig | None = None) -> Components:
     """Assemble the components that ``config`` names for ``scene``."""
     config = config or RunConfig()
+    check_run(scene, config)  # memory and time budgets, before anything is allocated
     world = WORLDS.get(config.world).factory(scene, config)
     basis, tg = grids_for(world.bounds, config)
     est = ESTIMATORS.get(config.estimator).factory(world.bounds, config)

@@ -32,6 +32,7 @@ from ergoprobe.dynamics import ControlAffine, LinearDynamics
 from ergoprobe.ergodic import ErgodicMemory, ergodic_metric
 from ergoprobe.errors import ConfigError
 from ergoprobe.registry import register_controller
+from ergoprobe.validate import check_instance, rule, short
 
 if TYPE_CHECKING:
     from ergoprobe.config import RunConfig
@@ -70,33 +71,26 @@ class ESACConfig:
         reference loop to 1e-9); set False to force the reference path.
     """
 
-    q: float = 30.0
+    q: float = field(default=30.0, metadata=rule(gt=0))
     R: float | tuple[float, ...] = 0.01
-    T: float = 0.8
-    alpha_d: float = -555.0
-    u_max: float = 6.0
+    T: float = field(default=0.8, metadata=rule(gt=0, le=60))
+    alpha_d: float = field(default=-555.0, metadata=rule(lt=0))
+    u_max: float = field(default=6.0, metadata=rule(gt=0))
     saturation: str = "norm"
-    barrier_weight: float = 500.0
-    barrier_margin: float = 0.03
+    barrier_weight: float = field(default=500.0, metadata=rule(ge=0))
+    barrier_margin: float = field(default=0.03, metadata=rule(ge=0))
     mode: str = "paper"
-    beta: float = 1.6
+    beta: float = field(default=1.6, metadata=rule(gt=0, le=100))
     fast: bool = True
 
     def __post_init__(self) -> None:
-        if not self.T > 0:
-            raise ConfigError(f"must be positive, got {self.T}", key="esac.T")
-        if not self.alpha_d < 0:
-            raise ConfigError(f"must be negative, got {self.alpha_d}", key="esac.alpha_d")
-        if not self.u_max > 0:
-            raise ConfigError(f"must be positive, got {self.u_max}", key="esac.u_max")
-        if not self.q > 0:
-            raise ConfigError(f"must be positive, got {self.q}", key="esac.q")
+        check_instance(self, "esac.")  # types and the ranges declared on the fields
         if self.saturation not in ("norm", "box"):
             raise ConfigError(f"unknown saturation {self.saturation!r}; allowed: norm, box", key="esac.saturation")
         if self.mode not in ("paper", "sac"):
             raise ConfigError(f"unknown mode {self.mode!r}; allowed: paper, sac", key="esac.mode")
         if np.any(np.asarray(self.R, dtype=float) <= 0):
-            raise ConfigError(f"must be positive, got {self.R}", key="esac.R")
+            raise ConfigError(f"must be positive, got {short(self.R)}", key="esac.R")
 
     def horizon_points(self, dt: float) -> int:
         """Number of horizon points ``round(T / dt)`` at the sampling period ``dt``."""

@@ -78,6 +78,9 @@ class BaselineConfig:
     waypoint_timeout: float = 1.0
 
     def __post_init__(self) -> None:
+        from ergoprobe.validate import check_instance
+
+        check_instance(self, "baselines.")  # types, finite numbers of bounded size
         for name in ("v_max", "k_v", "arrive_tol", "geer_radius", "geer_timeout", "lawn_spacing"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v <= 0:

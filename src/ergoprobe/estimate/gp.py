@@ -120,6 +120,9 @@ class GPConfig:
     newton_steps: int = 10
 
     def __post_init__(self) -> None:
+        from ergoprobe.validate import check_instance
+
+        check_instance(self, "gp.")  # types, finite numbers of bounded size
         for name in ("sigma", "noise", "amplitude", "cell", "cell_3d"):
             v = getattr(self, name)
             if not _positive(v):

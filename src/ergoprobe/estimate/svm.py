@@ -29,18 +29,20 @@ Depends on numpy.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ergoprobe._threads import one_blas_thread
 from ergoprobe._types import Array, GridValues, Points
+from ergoprobe.budget import check_svm_grid
 from ergoprobe.errors import ConfigError
 from ergoprobe.estimate.base import bounds_from_samples, check_samples, forget_fit
 from ergoprobe.estimate.platt import platt_fit, platt_proba
 from ergoprobe.grid import Grid
 from ergoprobe.registry import register_estimator
+from ergoprobe.validate import check_instance, rule
 
 if TYPE_CHECKING:
     from ergoprobe.config import RunConfig
@@ -68,20 +70,15 @@ class EstimatorConfig:
         surface in the same time, so a wider kernel spreads each contact further along it.
     """
 
-    sigma: float = 0.07
-    C: float = 10.0
-    cell: float = 0.0075
+    sigma: float = field(default=0.07, metadata=rule(gt=0))
+    C: float = field(default=10.0, metadata=rule(gt=0, le=1e6))
+    cell: float = field(default=0.0075, metadata=rule(gt=0))
     weight: str = "count"
-    sigma_3d: float | None = 0.12
-    cell_3d: float | None = 0.02
+    sigma_3d: float | None = field(default=0.12, metadata=rule(gt=0))
+    cell_3d: float | None = field(default=0.02, metadata=rule(gt=0))
 
     def __post_init__(self) -> None:
-        for name in ("sigma", "C", "cell", "sigma_3d", "cell_3d"):
-            v = getattr(self, name)
-            if v is None and name.endswith("_3d"):
-                continue
-            if isinstance(v, bool) or not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
-                raise ConfigError(f"must be a positive number, got {v!r}", key=f"svm.{name}")
+        check_instance(self, "svm.")  # types and the ranges declared on the fields
         if self.weight not in WEIGHTS:
             raise ConfigError(f"must be one of {', '.join(WEIGHTS)}, got {self.weight!r}", key="svm.weight")
 
@@ -252,6 +249,7 @@ class FastSVM:
     def _setup(self, X: Points) -> CellStore:
         if self.store_ is None:
             self.bounds_ = bounds_from_samples(X) if self.bounds is None else self.bounds.copy()
+            check_svm_grid(self.bounds_, self.cell)  # before the eigenproblems below
             L = self.bounds_[:, 1] - self.bounds_[:, 0]
             shape = tuple(max(1, int(np.ceil(Li / self.cell - 1e-9))) for Li in L)
             grid = Grid(self.bounds_, shape)

@@ -52,6 +52,9 @@ class TargetConfig:
     novelty: float | None = 10.0
 
     def __post_init__(self) -> None:
+        from ergoprobe.validate import check_instance
+
+        check_instance(self, "target.")  # types, finite numbers of bounded size
         from ergoprobe.errors import ConfigError
 
         if self.band is not None and not (isinstance(self.band, int | float) and self.band > 0):

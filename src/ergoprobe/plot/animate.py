@@ -5,6 +5,7 @@ Depends on matplotlib (its Pillow writer; Pillow is a matplotlib dependency).
 
 from __future__ import annotations
 
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter
 
 from ergoprobe.grid import Grid
 from ergoprobe.plot.common import CMAP, EST, TRAJ, draw_true, plt, scene_of, style_axes
-from ergoprobe.record import RunResult
+from ergoprobe.record import RunResult, atomic_write_bytes
 
 
 def animate_run(result: RunResult, path: str | Path, fps: int = 8, trail: float = 2.0) -> Path:
@@ -69,8 +70,9 @@ def animate_run(result: RunResult, path: str | Path, fps: int = 8, trail: float 
 
     anim = FuncAnimation(fig, frame, frames=len(a["snap_t"]), blit=False)
     path = Path(path)
-    tmp = path.with_name(f".{path.stem}.tmp.gif")
-    anim.save(tmp, writer=PillowWriter(fps=fps))
-    plt.close(fig)
-    tmp.replace(path)
+    with tempfile.TemporaryDirectory() as scratch:  # the writer needs a file name; the target gets bytes
+        tmp = Path(scratch) / "run.gif"
+        anim.save(tmp, writer=PillowWriter(fps=fps))
+        plt.close(fig)
+        atomic_write_bytes(path, tmp.read_bytes())
     return path

@@ -96,9 +96,15 @@ def snapshot_index(snap_t: np.ndarray, t: float) -> int:
 
 
 def save_png(fig: plt.Figure, path: str | Path, dpi: int = 110) -> Path:
-    """Write ``fig`` to ``path`` atomically (a temporary file beside it, then a rename)."""
+    """Write ``fig`` to ``path`` atomically: drawn in memory, then written through
+    :func:`ergoprobe.record.atomic_write_bytes` (a full disk leaves the earlier file whole
+    and is a one-line :class:`~ergoprobe.errors.OutputError`). The format follows the suffix."""
+    import io
+
+    from ergoprobe.record import atomic_write_bytes
+
     path = Path(path)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=dpi)
-    tmp.replace(path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format=path.suffix.lstrip(".").lower() or "png", dpi=dpi)
+    atomic_write_bytes(path, buf.getvalue())
     return path

@@ -22,6 +22,7 @@ from ergoprobe.plot.common import (
     draw_posterior,
     draw_true,
     plt,
+    save_png,
     style_axes,
 )
 from ergoprobe.world.scene import Scene, scene_from_dict
@@ -87,7 +88,7 @@ def plot_compare(
     _draw_detections(fig.add_subplot(gs[nrow, :]), scene, controllers, data, duration)
     fig.suptitle(f"{scene.name}: {', '.join(controllers)}, {trials} random starts, {duration:g} s", fontsize=10)
     if path is not None:
-        fig.savefig(path, dpi=110)
+        save_png(fig, path, dpi=110)
         plt.close(fig)
     return fig
 

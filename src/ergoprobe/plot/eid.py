@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ergoprobe.grid import Grid
-from ergoprobe.plot.common import draw_estimate, draw_true, plt, style_axes
+from ergoprobe.plot.common import draw_estimate, draw_true, plt, save_png, style_axes
 from ergoprobe.world.scene import Scene
 
 
@@ -86,5 +86,5 @@ def plot_eid(
         f"{numbers['r_target']:.2f} (target)",
         fontsize=10,
     )
-    fig.savefig(path, dpi=110)
+    save_png(fig, path, dpi=110)
     plt.close(fig)

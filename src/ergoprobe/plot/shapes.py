@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ergoprobe.plot.common import TRUE, plt, scene_of
+from ergoprobe.plot.common import TRUE, plt, save_png, scene_of
 from ergoprobe.plot.panels import box_axes, legend_handles, snapshot_panel, true_field
 from ergoprobe.record import PAPER_TIMES, RunResult, snapshot_times
 
@@ -65,7 +65,7 @@ def plot_shapes(
     for axes in rows:
         box_axes(axes[-1])
         axes[-1].set_title(f"t = {ts[-1]:g} s (final)", fontsize=9, weight="bold")
-    fig.savefig(path, dpi=110)
+    save_png(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -122,5 +122,5 @@ def plot_multi(result: RunResult, path: str | Path, times: tuple[float, ...] = P
         f"three objects, no prior on their number: {m['n_detected']}/{m['n_objects']} detected, IoU {m['iou']:.3f}",
         fontsize=10,
     )
-    fig.savefig(path, dpi=110)
+    save_png(fig, path, dpi=110)
     plt.close(fig)

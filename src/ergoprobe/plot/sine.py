@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ergoprobe.plot.common import plt, scene_of
+from ergoprobe.plot.common import plt, save_png, scene_of
 from ergoprobe.plot.panels import legend_handles, snapshot_panel, true_field
 from ergoprobe.record import RunResult, snapshot_times
 
@@ -93,5 +93,5 @@ def plot_sine(
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=7)
     fig.suptitle("sine-wave surface: the estimate changes between contacts (dotted lines: snapshot times)", fontsize=10)
-    fig.savefig(path, dpi=110)
+    save_png(fig, path, dpi=110)
     plt.close(fig)

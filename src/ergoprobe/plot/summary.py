@@ -18,6 +18,7 @@ from ergoprobe.plot.common import (
     draw_traj,
     draw_true,
     plt,
+    save_png,
     scene_of,
     snapshot_index,
     style_axes,
@@ -95,6 +96,6 @@ def plot_summary(result: RunResult, path: str | Path | None = None, times: tuple
         fontsize=10,
     )
     if path is not None:
-        fig.savefig(path, dpi=110)
+        save_png(fig, path, dpi=110)
         plt.close(fig)
     return fig

@@ -19,7 +19,7 @@ from scipy.ndimage import zoom
 
 from ergoprobe.errors import ConfigError
 from ergoprobe.grid import Grid
-from ergoprobe.plot.common import CMAP, EST, TRAJ, TRUE, plt, scene_of
+from ergoprobe.plot.common import CMAP, EST, TRAJ, TRUE, plt, save_png, scene_of
 from ergoprobe.record import RunResult, atomic_write_bytes
 from ergoprobe.world.mesh import Mesh
 from ergoprobe.world.scene import Scene
@@ -238,7 +238,7 @@ def plot_view3d(result: RunResult, path: str | Path | None = None):
     _draw_slices(fig, gs, scene, field, mask, grid)
     fig.suptitle(_suptitle(result, scene.name), fontsize=10)
     if path is not None:
-        fig.savefig(path, dpi=100)
+        save_png(fig, path, dpi=100)
         plt.close(fig)
     return fig
 
@@ -289,10 +289,15 @@ def _suptitle(result: RunResult, name: str) -> str:
     if hole:
         h = hole[0]
         extra = f", hole {'open' if h['hole_open'] else 'closed'} (P at centre {h['P_centre']:.2f})"
+
+    def num(key: str, alt: str, scale: float = 1.0, digits: int = 3) -> str:
+        v = m.get(key, m.get(alt))
+        return "n/a" if v is None else f"{scale * float(v):.{digits}f}"  # None: nothing touched yet
+
     return (
-        f"{name}: volume IoU {m.get('volume_iou', m.get('iou', np.nan)):.3f}, volume error "
-        f"{100 * m.get('volume_error', m.get('area_error', np.nan)):.1f} %, mean surface distance "
-        f"{m.get('surface_distance_mean', np.nan):.3f}{extra}; {m.get('n_contacts', 0)} contacts in "
+        f"{name}: volume IoU {num('volume_iou', 'iou')}, volume error "
+        f"{num('volume_error', 'area_error', 100.0, 1)} %, mean surface distance "
+        f"{num('surface_distance_mean', 'surface_distance_mean')}{extra}; {m.get('n_contacts', 0)} contacts in "
         f"{m.get('n_samples', 0)} samples over {float(result.config['run']['duration']):g} s"
     )
 

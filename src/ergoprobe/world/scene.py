@@ -8,7 +8,6 @@ Depends on :mod:`ergoprobe.world.shapes`.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,8 +16,10 @@ from typing import Any
 import numpy as np
 
 from ergoprobe._types import Array, Points, Vector
+from ergoprobe.budget import MAX_OBJECTS
 from ergoprobe.errors import ConfigError
 from ergoprobe.grid import as_bounds
+from ergoprobe.validate import Document, check_numbers, read_document, short
 from ergoprobe.world.shapes import Box, Circle, Polygon, Shape, Torus, shape_from_spec
 
 SCENE_KEYS = ("name", "dim", "bounds", "start", "objects")
@@ -214,58 +215,88 @@ BUILTIN_SCENES: dict[str, Scene] = _builtins()
 
 
 # -- scene files ---------------------------------------------------------------------------------
-def _read_mapping(path: Path) -> Mapping[str, Any]:
-    src = str(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".yaml", ".yml", ".json"):
-        raise ConfigError("scene files must end in .yaml, .yml or .json", source=src)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"cannot read the file ({exc.strerror})", source=src) from None
-    if suffix == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ConfigError(
-                f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}", source=src
-            ) from None
-    else:
-        import yaml
+SCENE_SUFFIXES = (".yaml", ".yml", ".json")
 
+
+def _read_mapping(path: Path) -> Document:
+    doc = read_document(path, SCENE_SUFFIXES)
+    if not isinstance(doc.data, Mapping):
+        raise ConfigError(f"the file must hold a mapping with keys {', '.join(SCENE_KEYS)}", source=str(path))
+    return doc
+
+
+def scene_from_document(doc: Document) -> Scene:
+    """A :class:`Scene` from a parsed scene file (errors located at their line)."""
+    try:
+        return scene_from_dict(doc.data, source=doc.source)
+    except ConfigError as exc:
+        raise doc.located(exc) from None
+
+
+def _bounds(value: object, source: str) -> Array:
+    """``bounds``: 2 or 3 rows ``[low, high]`` of finite numbers, low below high."""
+    if not isinstance(value, list | tuple) or not 2 <= len(value) <= 3:
+        raise ConfigError(f"must be 2 or 3 [low, high] pairs, got {short(value)}", source=source, key="bounds")
+    rows = []
+    for i, row in enumerate(value):
         try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-            raise ConfigError(f"not valid YAML{at}: {getattr(exc, 'problem', exc)}", source=src) from None
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"the file must hold a mapping with keys {', '.join(SCENE_KEYS)}", source=src)
-    return data
+            rows.append(check_numbers(row, 2, f"bounds[{i}]"))
+        except ConfigError as exc:
+            raise ConfigError(f"must be [low, high], {exc.message}", source=source, key=exc.key) from None
+    b = np.array(rows)
+    if np.any(b[:, 1] <= b[:, 0]):
+        raise ConfigError(f"needs low < high on every axis, got {short(b.tolist())}", source=source, key="bounds")
+    return b
+
+
+def default_start(bounds: Array, objects: list[Shape] | tuple[Shape, ...]) -> Vector:
+    """The start of a scene file without one: 10 % in from the lower corner, or, when that
+    point is on or in an object, the first free point of a lattice of candidates from there
+    (clear of every object by 1 % of the workspace).
+
+    Parameters
+    ----------
+    bounds
+        ``(n, 2)`` workspace.
+    objects
+        The scene's shapes.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n,)`` start.
+    """
+    L = bounds[:, 1] - bounds[:, 0]
+    n = bounds.shape[0]
+    fracs = np.array([0.1, 0.05, 0.2, 0.3, 0.5, 0.7, 0.8, 0.9, 0.95])
+    mesh = np.stack(np.meshgrid(*[fracs] * n, indexing="ij"), -1).reshape(-1, n)
+    cand = bounds[:, 0] + mesh * L
+    d = np.min(np.stack([o.sdf(cand) for o in objects]), axis=0)
+    free = np.flatnonzero(d > 0.01 * float(L.min()))
+    return cand[free[0]] if len(free) else cand[0]  # none free: the scene's check says why
 
 
 def scene_from_dict(data: Mapping[str, Any], source: str = "scene") -> Scene:
     """Build a :class:`Scene` from a scene-file mapping, checking every key."""
     for key in data:
         if key not in SCENE_KEYS:
-            raise ConfigError(f"unknown key; allowed: {', '.join(SCENE_KEYS)}", source=source, key=str(key))
+            raise ConfigError(f"unknown key; allowed: {', '.join(SCENE_KEYS)}", source=source, key=short(key, 40))
     for key in ("bounds", "objects"):
         if key not in data:
             raise ConfigError("missing required key", source=source, key=key)
+    bounds = _bounds(data["bounds"], source)
     dim = data.get("dim", None)
-    try:
-        bounds = as_bounds(data["bounds"])
-    except ConfigError as exc:
-        raise ConfigError(exc.message, source=source, key="bounds") from None
     if dim is None:
         dim = bounds.shape[0]
-    if isinstance(dim, bool) or dim not in (2, 3):
-        raise ConfigError(f"must be 2 or 3, got {dim!r}", source=source, key="dim")
+    if isinstance(dim, bool) or not isinstance(dim, int) or dim not in (2, 3):
+        raise ConfigError(f"must be 2 or 3, got {short(dim)}", source=source, key="dim")
     if bounds.shape[0] != dim:
         raise ConfigError(f"has {bounds.shape[0]} rows but dim is {dim}", source=source, key="bounds")
     objs = data["objects"]
     if not isinstance(objs, list) or not objs:
-        raise ConfigError("must be a non-empty list of objects", source=source, key="objects")
+        raise ConfigError(f"must be a non-empty list of objects, got {short(objs)}", source=source, key="objects")
+    if len(objs) > MAX_OBJECTS:
+        raise ConfigError(f"{len(objs)} objects; at most {MAX_OBJECTS}", source=source, key="objects")
     shapes = []
     for j, spec in enumerate(objs):
         try:
@@ -275,14 +306,14 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "scene") -> Scene:
             raise ConfigError(exc.message, source=source, key=key) from None
     if "start" in data:
         try:
-            start = np.asarray(data["start"], dtype=float)
-        except (TypeError, ValueError):
-            raise ConfigError(f"must be {dim} numbers, got {data['start']!r}", source=source, key="start") from None
+            start = check_numbers(data["start"], dim, "start")
+        except ConfigError as exc:
+            raise ConfigError(exc.message, source=source, key="start") from None
     else:
-        start = bounds[:, 0] + 0.1 * (bounds[:, 1] - bounds[:, 0])
+        start = default_start(bounds, shapes)
     name = data.get("name", None)
-    if name is not None and not isinstance(name, str):
-        raise ConfigError(f"must be a string, got {name!r}", source=source, key="name")
+    if name is not None and (not isinstance(name, str) or len(name) > 100):
+        raise ConfigError(f"must be a string of up to 100 characters, got {short(name)}", source=source, key="name")
     return Scene(bounds, tuple(shapes), start, name or Path(source).stem, source=source)
 
 
@@ -301,7 +332,7 @@ def load_scene(name_or_path: str | Path) -> Scene:
     if path.suffix.lower() in (".yaml", ".yml", ".json") or path.exists():
         if not path.exists():
             raise ConfigError("no such file", source=key)
-        return scene_from_dict(_read_mapping(path), source=key)
+        return scene_from_document(_read_mapping(path))
     raise ConfigError(
         f"unknown scene {key!r}; built-ins: {', '.join(BUILTIN_SCENES)}, or a path to a .yaml/.yml/.json file"
     )

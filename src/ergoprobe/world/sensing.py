@@ -71,6 +71,9 @@ class SensingConfig:
     compensate_latency: bool = True
 
     def __post_init__(self) -> None:
+        from ergoprobe.validate import check_instance
+
+        check_instance(self, "sensing.")  # types, finite numbers of bounded size
         if self.preset not in PRESET_NAMES:
             raise ConfigError(f"unknown preset; known: {', '.join(PRESET_NAMES)}", key="sensing.preset")
         for name in ("jitter", "offset", "drift"):

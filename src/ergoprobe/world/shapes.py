@@ -17,6 +17,7 @@ import numpy as np
 
 from ergoprobe._types import Array, Points
 from ergoprobe.errors import ConfigError
+from ergoprobe.validate import check_numbers, check_value, short
 
 
 class Shape(ABC):
@@ -227,38 +228,71 @@ class Torus(Shape):
 def _vec(spec: Mapping[str, Any], key: str, n: int, where: str, positive: bool = False) -> Array:
     val = spec[key]
     try:
-        arr = np.asarray(val, dtype=float)
-    except (TypeError, ValueError):
-        arr = None
-    if arr is None or arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise ConfigError(f"must be a list of {n} numbers, got {val!r}", source=where, key=key)
+        arr = check_numbers(val, n, key)
+    except ConfigError as exc:
+        raise ConfigError(exc.message, source=where, key=key) from None
     if positive and np.any(arr <= 0):
-        raise ConfigError(f"must be positive, got {val!r}", source=where, key=key)
+        raise ConfigError(f"must be positive, got {short(val)}", source=where, key=key)
     return arr
 
 
 def _num(spec: Mapping[str, Any], key: str, where: str, positive: bool = False) -> float:
     val = spec[key]
-    if isinstance(val, bool) or not isinstance(val, int | float) or not np.isfinite(val):
-        raise ConfigError(f"must be a number, got {val!r}", source=where, key=key)
+    try:
+        check_value(val, "float", key)
+    except ConfigError as exc:
+        raise ConfigError(exc.message, source=where, key=key) from None
     if positive and val <= 0:
-        raise ConfigError(f"must be positive, got {val!r}", source=where, key=key)
+        raise ConfigError(f"must be positive, got {short(val)}", source=where, key=key)
     return float(val)
 
 
+#: Most vertices of one polygon.
+MAX_VERTICES = 5000
+
+
 def _polygon(spec: Mapping[str, Any], n: int, where: str) -> Shape:
+    raw = spec["vertices"]
+    if not isinstance(raw, list | tuple) or not 3 <= len(raw) <= MAX_VERTICES:
+        msg = f"must be a list of 3 to {MAX_VERTICES} [x, y] pairs, got {short(raw)}"
+        raise ConfigError(msg, source=where, key="vertices")
     try:
-        v = np.asarray(spec["vertices"], dtype=float)
-    except (TypeError, ValueError):
-        v = None
-    if v is None or v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3 or not np.all(np.isfinite(v)):
-        raise ConfigError("must be a list of at least 3 [x, y] pairs", source=where, key="vertices")
-    poly = Polygon(v)
-    if poly.area() <= 0:
-        raise ConfigError("vertices enclose no area", source=where, key="vertices")
+        v = np.array([check_numbers(p, 2, f"vertices[{i}]") for i, p in enumerate(raw)])
+    except ConfigError as exc:
+        raise ConfigError(f"must be an [x, y] pair, {exc.message}", source=where, key=exc.key) from None
+    try:
+        v = normalise_polygon(v)
+    except ValueError as exc:
+        raise ConfigError(str(exc), source=where, key="vertices") from None
+    return Polygon(v)
+
+
+def normalise_polygon(v: Array) -> Array:
+    """The simple polygon of the vertices ``v`` ``(V, 2)``: a closed ring (the first vertex
+    repeated at the end) and repeated consecutive vertices are accepted and dropped.
+
+    Raises
+    ------
+    ValueError
+        With the reason: fewer than 3 distinct vertices, a vertex visited twice (the
+        boundary touches itself), no enclosed area, or crossing edges.
+    """
+    scale = float(np.max(np.abs(v))) + 1.0
+    tol = 1e-12 * scale
+    keep = np.linalg.norm(v - np.roll(v, 1, axis=0), axis=1) > tol  # drops the ring's closing copy too
+    v = v[keep] if keep.any() else v[:1]
+    if len(v) < 3:
+        raise ValueError(f"needs at least 3 distinct vertices, got {len(v)}")
+    d = np.linalg.norm(v[:, None, :] - v[None, :, :], axis=2) if len(v) <= 2000 else None
+    if d is not None:
+        i, j = np.nonzero(np.triu(d <= tol, k=1))
+        if len(i):
+            raise ValueError(f"vertex {int(j[0])} repeats vertex {int(i[0])}: the boundary touches itself")
     if not _is_simple(v):
-        raise ConfigError("polygon edges cross each other; give a simple polygon", source=where, key="vertices")
-    return poly
+        raise ValueError("polygon edges cross each other; give a simple polygon")
+    if Polygon(v).area() <= 1e-12 * scale**2:
+        raise ValueError("the vertices enclose no area (degenerate polygon)")
+    return v
 
 
 def _is_simple(v: Array) -> bool:
@@ -351,21 +385,20 @@ def shape_from_spec(spec: object, dim: int, where: str = "scene") -> Shape:
         Where the entry came from, for error messages (e.g. ``"scene.yaml: objects[1]"``).
     """
     if not isinstance(spec, Mapping):
-        raise ConfigError(f"each object must be a mapping with a 'type', got {spec!r}", source=where)
+        raise ConfigError(f"each object must be a mapping with a 'type', got {short(spec)}", source=where)
     kind = spec.get("type")
-    if kind not in SHAPE_TYPES:
+    if not isinstance(kind, str) or kind not in SHAPE_TYPES:
         allowed = ", ".join(sorted(t for t, v in SHAPE_TYPES.items() if dim in v[0]))
-        raise ConfigError(f"unknown object type {kind!r}; allowed in {dim}D: {allowed}", source=where, key="type")
+        raise ConfigError(f"unknown object type {short(kind)}; allowed in {dim}D: {allowed}", source=where, key="type")
     dims, required, optional, builder = SHAPE_TYPES[kind]
     if dim not in dims:
         allowed = ", ".join(sorted(t for t, v in SHAPE_TYPES.items() if dim in v[0]))
         raise ConfigError(f"type {kind!r} is not available in {dim}D; allowed: {allowed}", source=where, key="type")
     allowed_keys = {"type", *required, *optional}
     for key in spec:
-        if key not in allowed_keys:
-            raise ConfigError(
-                f"unknown key for a {kind}; allowed: {', '.join(sorted(allowed_keys))}", source=where, key=str(key)
-            )
+        if not isinstance(key, str) or key not in allowed_keys:
+            allowed = ", ".join(sorted(allowed_keys))
+            raise ConfigError(f"unknown key for a {kind}; allowed: {allowed}", source=where, key=short(key, 40))
     for key in required:
         if key not in spec:
             raise ConfigError(f"missing key for a {kind} (required: {', '.join(required)})", source=where, key=key)

@@ -50,6 +50,9 @@ class PointConfig:
     normals: bool = True
 
     def __post_init__(self) -> None:
+        from ergoprobe.validate import check_instance
+
+        check_instance(self, "point.")  # types, finite numbers of bounded size
         if not isinstance(self.normals, bool):
             raise ConfigError(f"must be true or false, got {self.normals!r}", key="point.normals")
 
