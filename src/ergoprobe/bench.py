@@ -48,7 +48,8 @@ class BenchConfig:
     Attributes
     ----------
     quick
-        Fewer repetitions, no reference run of a whole 30 s loop, no simulated hour.
+        Fewer repetitions, no reference run of a whole 30 s loop, no simulated hour (its
+        memory is then extrapolated from two short runs, :func:`memory_hour`).
     esac_reps, esac_reps_reference
         Control steps timed per case (fast, reference).
     updates
@@ -209,13 +210,79 @@ def run_arm() -> tuple[float, dict[str, float]] | None:
 def run_hour() -> tuple[float, float]:
     """Mean ms per control step (step + amortised estimator update) in the first and the last
     simulated minute of one simulated hour on the square."""
+    res = memory_case(3600.0)
+    return res["first_min_step_ms"], res["last_min_step_ms"]
+
+
+#: One simulated hour may hold at most this much resident memory, and its ``result.npz`` at
+#: most this many bytes (``memory_*`` keys of the bench).
+HOUR_RSS_MB, HOUR_NPZ_MB = 200.0, 100.0
+
+_CHILD = (
+    "import json, sys; from ergoprobe.bench import _memory_child;"
+    " print(json.dumps(_memory_child(float(sys.argv[1]), float(sys.argv[2]))))"
+)
+
+
+def _memory_child(duration: float, snapshot_every: float = 0.5) -> dict[str, float]:
+    """In a fresh process: the square for ``duration`` simulated seconds at the defaults
+    (but ``snapshot_every``), saved; the peak resident memory (after imports and at the
+    end) and the size of ``result.npz``."""
+    import resource
+    import tempfile
+    from pathlib import Path
+
     from ergoprobe.sim import simulate
 
-    cfg = RunConfig(duration=3600.0, snapshot_every=60.0)
-    a = simulate(load_scene("square"), cfg, seed=0).arrays
-    per_minute = int(round(60.0 / cfg.dt))
-    step = a["step_ms"]
-    return float(step[:per_minute].mean()), float(step[-per_minute:].mean())
+    scene = load_scene("square")
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    res = simulate(scene, RunConfig(duration=duration, snapshot_every=snapshot_every), seed=0)
+    with tempfile.TemporaryDirectory() as tmp:
+        res.save(tmp)
+        npz = (Path(tmp) / "result.npz").stat().st_size / 2**20
+    per_minute = int(round(60.0 / 0.01))
+    step = res.arrays["step_ms"]
+    return {
+        "duration_s": duration,
+        "rss_after_imports_mb": base,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "npz_mb": npz,
+        "first_min_step_ms": float(step[:per_minute].mean()),
+        "last_min_step_ms": float(step[-per_minute:].mean()),
+    }
+
+
+def memory_case(duration: float, snapshot_every: float = 0.5) -> dict[str, float]:
+    """:func:`_memory_child` in a subprocess (its peak memory is the run's alone)."""
+    import json
+    import subprocess
+    import sys
+
+    args = [sys.executable, "-c", _CHILD, repr(duration), repr(snapshot_every)]
+    out = subprocess.run(args, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def memory_hour(durations: tuple[float, ...] | None) -> dict[str, float]:
+    """Peak resident memory and ``result.npz`` size of one simulated hour: measured
+    (``durations=None``), or extrapolated linearly to 3600 s from runs of ``durations``.
+
+    The short runs snapshot every 0.05 s, so that each already holds the most snapshots a
+    run keeps (:data:`ergoprobe.budget.MAX_SNAPSHOTS`, as the hour does); what still grows
+    with the length is the per-tick trajectory, linear in it: the least-squares line through
+    the runs' points, taken at 3600 s, is the estimate.
+    """
+    if durations is None:
+        r = memory_case(3600.0)
+        return {"memory_hour_rss_mb": r["peak_rss_mb"], "memory_hour_npz_mb": r["npz_mb"], "memory_method": 0.0}
+    rows = [memory_case(d, snapshot_every=0.05) for d in durations]
+    d = np.array([r["duration_s"] for r in rows])
+    out: dict[str, float] = {"memory_method": 1.0}
+    for key, name in (("peak_rss_mb", "memory_hour_rss_mb"), ("npz_mb", "memory_hour_npz_mb")):
+        slope, icept = np.polyfit(d, np.array([r[key] for r in rows]), 1)
+        out[name] = float(icept + max(slope, 0.0) * 3600.0)
+        out[name.replace("hour", "slope").replace("_mb", "_mb_per_s")] = float(slope)
+    return out
 
 
 # -- all ----------------------------------------------------------------------------------------------
@@ -261,9 +328,14 @@ def run_bench(config: BenchConfig, log: Callable[[str], None] = print) -> dict[s
             _bench_arm(out, log)
         if config.hour:
             log("simulating one hour ...")
-            first, last = run_hour()
-            out["run_wall_s"]["hour_first_min_step_ms"] = first
-            out["run_wall_s"]["hour_last_min_step_ms"] = last
+            hour = memory_case(3600.0)
+            out["run_wall_s"]["hour_first_min_step_ms"] = hour["first_min_step_ms"]
+            out["run_wall_s"]["hour_last_min_step_ms"] = hour["last_min_step_ms"]
+            out["memory"] = {"memory_hour_rss_mb": hour["peak_rss_mb"], "memory_hour_npz_mb": hour["npz_mb"]}
+            out["memory"]["memory_method"] = 0.0
+        else:
+            log("memory: runs of 20 and 60 s, extrapolated to one hour ...")
+            out["memory"] = memory_hour((20.0, 60.0))
     out["ratios"] = ratios(out)
     out["bench_wall_s"] = time.perf_counter() - t0
     return out
@@ -308,6 +380,8 @@ TARGETS = {
     ("run_wall_s", "square_30s"): ("<=", 2.0),
     ("run_wall_s", "arm_square_60s"): ("<=", 20.0),
     ("ratios", "hour_last_over_first"): ("<=", 1.25),
+    ("memory", "memory_hour_rss_mb"): ("<=", HOUR_RSS_MB),
+    ("memory", "memory_hour_npz_mb"): ("<=", HOUR_NPZ_MB),
 }
 
 
@@ -333,6 +407,11 @@ def table(res: dict[str, Any]) -> str:
     if "hour_first_min_step_ms" in w:
         a, b = w["hour_first_min_step_ms"], w["hour_last_min_step_ms"]
         rows.append(f"| step ms, simulated hour | first / last minute | {a:.3f} / {b:.3f} | | {b / a:.2f} |")
+    mem = res.get("memory", {})
+    if "memory_hour_rss_mb" in mem:
+        how = "measured" if not mem.get("memory_method") else "extrapolated from 20 and 60 s"
+        rows.append(f"| peak RSS (MB), simulated hour | {how} | {mem['memory_hour_rss_mb']:.0f} | | |")
+        rows.append(f"| result.npz (MB), simulated hour | {how} | {mem['memory_hour_npz_mb']:.1f} | | |")
     checks = []
     for (group, key), (op, thr) in TARGETS.items():
         v = res.get(group, {}).get(key)

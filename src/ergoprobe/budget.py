@@ -27,11 +27,17 @@ MEMORY_BUDGET = 2 * 2**30
 #: Most objects in a scene: every tick evaluates each object's distance function.
 MAX_OBJECTS = 256
 #: Most cells along one axis of the SVM's training grid (its setup solves an eigenproblem of
-#: that size per axis: about 10 s at 4000).
-MAX_AXIS_CELLS = 4000
+#: that size per axis: about 2 s at 2000).
+MAX_AXIS_CELLS = 2000
+#: Most cells of the SVM's training grid in all (each update works on every cell: 18,000 in
+#: 2D and 125,000 in 3D at the defaults).
+MAX_SVM_CELLS = 1_000_000
 #: Most estimate snapshots a run keeps (:class:`ergoprobe.recorder.Recorder` thins older
 #: ones to stay within it), so a run's memory is flat in its length.
 MAX_SNAPSHOTS = 256
+#: Most horizon points x Fourier coefficients one eSAC step may evaluate (time budget: about
+#: 10 ms a step; the defaults are 8,000 in 2D and 41,000 in 3D).
+MAX_STEP_WORK = 2e6
 #: Objects must span this many evaluation cells on their narrowest side.
 MIN_OBJECT_CELLS = 2.0
 
@@ -62,16 +68,23 @@ def check_svm_grid(bounds: np.ndarray, cell: float, key: str = "svm.cell") -> No
     if max(m) > MAX_AXIS_CELLS:
         raise ConfigError(
             f"{cell:g} makes a training grid of {' x '.join(map(str, m))} cells over the {size} workspace;"
-            f" at most {MAX_AXIS_CELLS} per axis (setup time); raise it to at least "
-            f"{float(np.max(bounds[:, 1] - bounds[:, 0])) / MAX_AXIS_CELLS:.3g}",
+            f" at most {MAX_AXIS_CELLS} per axis (setup time); raise it to at least {_min_cell(bounds):.3g}",
             key=key,
         )
-    if need > MEMORY_BUDGET:
+    total = float(np.prod(np.array(m, dtype=float)))
+    if need > MEMORY_BUDGET or total > MAX_SVM_CELLS:
         raise ConfigError(
-            f"{cell:g} makes a training grid of {' x '.join(map(str, m))} cells that needs about {_gib(need)};"
-            f" the budget is {_gib(MEMORY_BUDGET)}: raise it",
+            f"{cell:g} makes a training grid of {' x '.join(map(str, m))} = {total:.3g} cells over the {size}"
+            f" workspace (about {_gib(need)}); at most {MAX_SVM_CELLS:g} cells (time budget of an update)"
+            f" and {_gib(MEMORY_BUDGET)}: raise it to at least {_min_cell(bounds):.3g}",
             key=key,
         )
+
+
+def _min_cell(bounds: np.ndarray) -> float:
+    """The smallest training-grid cell within both SVM grid budgets."""
+    L = bounds[:, 1] - bounds[:, 0]
+    return float(max(np.max(L) / MAX_AXIS_CELLS, (np.prod(L) / MAX_SVM_CELLS) ** (1.0 / len(L))))
 
 
 def estimates(scene: Scene, config: RunConfig) -> dict[str, tuple[float, str]]:
@@ -111,6 +124,18 @@ def check_run(scene: Scene, config: RunConfig) -> None:
             f"{len(scene.objects)} objects; at most {MAX_OBJECTS} (each tick evaluates every object)",
             source=scene.source,
             key="objects",
+        )
+    R = config.esac.R
+    if isinstance(R, tuple) and len(R) != scene.dim:
+        raise ConfigError(f"must be one number or {scene.dim} (one per control), got {len(R)}", key="esac.R")
+    K = config.K_3d if scene.dim == 3 else config.K
+    horizon = float(config.esac.T) / float(config.dt) + 1
+    work = horizon * float(K) ** scene.dim
+    if work > MAX_STEP_WORK:
+        raise ConfigError(
+            f"each eSAC step would evaluate {horizon:.3g} horizon points x {float(K) ** scene.dim:.3g} coefficients"
+            f" = {work:.3g}; at most {MAX_STEP_WORK:g} (time budget, about 10 ms a step): raise dt or lower esac.T",
+            key="dt",
         )
     total = 0.0
     for what, (need, setting) in estimates(scene, config).items():

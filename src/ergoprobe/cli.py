@@ -219,6 +219,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             cfg = cfg.replace(**changes)
         except ConfigError as exc:
             raise ConfigError(exc.message, source="argument", key=f"--{exc.key}" if exc.key else None) from None
+    _check_budget(scene, cfg, args.config)
     out = args.out or Path("runs") / f"{Path(scene.name).stem}-{args.seed}"
     prepare_output_dir(out)  # a folder that cannot be written fails now, not after the run
 
@@ -254,6 +255,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for f in files:
         print(f"  wrote {f}")
     return 0
+
+
+def _check_budget(scene: Scene, cfg: RunConfig, config_file: Path | None) -> None:
+    """The run's memory and time budgets (:func:`ergoprobe.budget.check_run`), an error
+    naming the configuration file where the setting came from."""
+    from ergoprobe.budget import check_run
+
+    try:
+        check_run(scene, cfg)
+    except ConfigError as exc:
+        if exc.source is not None or config_file is None:
+            raise
+        raise ConfigError(exc.message, source=str(config_file), key=exc.key) from None
 
 
 def _print_metrics(m: dict[str, Any], name: str, seed: int, out: Path) -> None:

@@ -101,9 +101,9 @@ def prepare_output_dir(out: str | Path) -> Path:
         permitted, or its name is too long: one line.
     """
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise OutputError("is not a directory (give a folder for the results)", source=str(out))
     try:
+        if out.exists() and not out.is_dir():
+            raise OutputError("is not a directory (give a folder for the results)", source=str(out))
         out.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=out, prefix=".ergoprobe-write-check.", suffix=".tmp")
         os.close(fd)

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ergoprobe import __version__
+from ergoprobe.budget import MAX_SNAPSHOTS
 from ergoprobe.explorer import Explorer
 from ergoprobe.grid import Grid
 from ergoprobe.metrics import area_error, coverage, fraction_outside, iou, per_object_metrics, shape_metrics
@@ -42,7 +43,9 @@ class Recorder:
     scene
         The ground truth, or ``None`` (a replayed log without a scene: no truth metrics).
     snapshot_every
-        Ticks between estimate snapshots (the last tick is always one).
+        Ticks between estimate snapshots (the last tick is always one). Past
+        :data:`ergoprobe.budget.MAX_SNAPSHOTS` snapshots every other one is dropped and the
+        period doubles, so a long run keeps a bounded number.
     n_x, n_u
         Sizes of the true state and of a control.
     """
@@ -62,6 +65,7 @@ class Recorder:
         n_u = n_u if n_u is not None else n
         self.steps, self.explorer, self.eval_grid, self.scene = steps, explorer, eval_grid, scene
         self.snap_every = max(1, int(snapshot_every))
+        self.max_snapshots = MAX_SNAPSHOTS
         self.a: dict[str, np.ndarray] = {
             "t": np.empty(steps),
             "x": np.empty((steps, n_x)),
@@ -138,6 +142,17 @@ class Recorder:
             s[key].append(v)
         s["level"].append(est.level)
         s["erg"].append(self.explorer.ergodic_metric())
+        if len(s["t"]) > self.max_snapshots:
+            self._thin()
+
+    def _thin(self) -> None:
+        """Keep every other snapshot (and the latest) and snapshot half as often from now
+        on: a run keeps at most ``max_snapshots``, so its memory is flat in its length."""
+        n = len(self.snaps["t"])
+        keep = list(range(0, n, 2)) + ([n - 1] if (n - 1) % 2 else [])
+        for key, v in self.snaps.items():
+            self.snaps[key] = [v[i] for i in keep]
+        self.snap_every *= 2
 
     def finish(self, config: dict[str, Any], wall_s: float) -> RunResult:
         """The run's arrays, configuration (``config`` plus grids and version) and metrics."""

@@ -51,6 +51,11 @@ def short(value: Any, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+def key_name(key: Any) -> str:
+    """A mapping key as a message names it: a string as it is (cut), anything else shortened."""
+    return key[:60] if isinstance(key, str) else short(key, 40)
+
+
 # -- reading documents ----------------------------------------------------------------------------
 @dataclass
 class Document:

@@ -160,6 +160,8 @@ class ESAC:
         c = self.config
         m = dynamics.n_u
         R = np.asarray(c.R, dtype=float)
+        if R.ndim == 1 and R.shape != (m,):
+            raise ConfigError(f"must be one number or {m} (one per control), got {len(R)}", key="esac.R")
         self.R = np.diag(np.broadcast_to(R, (m,)).astype(float)) if R.ndim <= 1 else R
         self.u0 = np.zeros(m)
         self._lin = isinstance(dynamics, LinearDynamics)

@@ -19,7 +19,7 @@ from ergoprobe._types import Array, Points, Vector
 from ergoprobe.budget import MAX_OBJECTS
 from ergoprobe.errors import ConfigError
 from ergoprobe.grid import as_bounds
-from ergoprobe.validate import Document, check_numbers, read_document, short
+from ergoprobe.validate import Document, check_numbers, key_name, read_document, short
 from ergoprobe.world.shapes import Box, Circle, Polygon, Shape, Torus, shape_from_spec
 
 SCENE_KEYS = ("name", "dim", "bounds", "start", "objects")
@@ -280,7 +280,7 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "scene") -> Scene:
     """Build a :class:`Scene` from a scene-file mapping, checking every key."""
     for key in data:
         if key not in SCENE_KEYS:
-            raise ConfigError(f"unknown key; allowed: {', '.join(SCENE_KEYS)}", source=source, key=short(key, 40))
+            raise ConfigError(f"unknown key; allowed: {', '.join(SCENE_KEYS)}", source=source, key=key_name(key))
     for key in ("bounds", "objects"):
         if key not in data:
             raise ConfigError("missing required key", source=source, key=key)

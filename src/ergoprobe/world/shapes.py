@@ -17,7 +17,7 @@ import numpy as np
 
 from ergoprobe._types import Array, Points
 from ergoprobe.errors import ConfigError
-from ergoprobe.validate import check_numbers, check_value, short
+from ergoprobe.validate import check_numbers, check_value, key_name, short
 
 
 class Shape(ABC):
@@ -279,7 +279,7 @@ def normalise_polygon(v: Array) -> Array:
     """
     scale = float(np.max(np.abs(v))) + 1.0
     tol = 1e-12 * scale
-    keep = np.linalg.norm(v - np.roll(v, 1, axis=0), axis=1) > tol  # drops the ring's closing copy too
+    keep = np.linalg.norm(v - np.roll(v, -1, axis=0), axis=1) > tol  # drops the ring's closing copy too
     v = v[keep] if keep.any() else v[:1]
     if len(v) < 3:
         raise ValueError(f"needs at least 3 distinct vertices, got {len(v)}")
@@ -398,7 +398,7 @@ def shape_from_spec(spec: object, dim: int, where: str = "scene") -> Shape:
     for key in spec:
         if not isinstance(key, str) or key not in allowed_keys:
             allowed = ", ".join(sorted(allowed_keys))
-            raise ConfigError(f"unknown key for a {kind}; allowed: {allowed}", source=where, key=short(key, 40))
+            raise ConfigError(f"unknown key for a {kind}; allowed: {allowed}", source=where, key=key_name(key))
     for key in required:
         if key not in spec:
             raise ConfigError(f"missing key for a {kind} (required: {', '.join(required)})", source=where, key=key)

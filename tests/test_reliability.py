@@ -1,0 +1,348 @@
+"""Issue 20: every bad input is a one-line error naming the file and the key, valid input
+never crashes, files are written atomically, memory of a run is bounded.
+
+The inputs are the ones the issue lists; the hostile documents of the fuzz test live in
+``test_fuzz.py`` and its corpus in ``tests/corpus``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import io
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ergoprobe as ep
+from ergoprobe.budget import MAX_SNAPSHOTS
+from ergoprobe.cli import main
+from ergoprobe.errors import ConfigError, OutputError
+from ergoprobe.record import atomic_write_bytes, prepare_output_dir
+from ergoprobe.validate import read_document, short
+from ergoprobe.world.scene import load_scene, scene_from_dict
+from ergoprobe.world.shapes import normalise_polygon
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def cli(*args: str) -> tuple[int, str, str]:
+    """``ergoprobe ARGS`` in this process: status, stdout, stderr."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main(list(args))
+        except SystemExit as exc:  # argparse
+            rc = int(exc.code or 0)
+    return rc, out.getvalue(), err.getvalue()
+
+
+def one_line_error(rc: int, err: str, *needles: str) -> str:
+    """Assert a clean rejection: status 2, one line, short, with each needle; return it."""
+    assert rc == 2, err
+    lines = err.strip("\n").split("\n")
+    assert len(lines) == 1, err[:2000]
+    assert len(lines[0]) <= 450 and "Traceback" not in err
+    for n in needles:
+        assert n in lines[0], lines[0]
+    return lines[0]
+
+
+# -- documents ----------------------------------------------------------------------------------
+CONFIG_CASES = [
+    ("esac:\n  T: .inf\n", "'esac.T'", "finite"),
+    ("esac:\n  R: .nan\n", "'esac.R'", "finite"),
+    ("esac:\n  q: .inf\n", "'esac.q'", "finite"),
+    ("esac:\n  alpha_d: -.inf\n", "'esac.alpha_d'", "finite"),
+    ("position_noise: .inf\n", "'position_noise'", "finite"),
+    ('esac:\n  R: "abc"\n', "'esac.R'", "'abc'"),
+    ("esac:\n  R: [1, 2, 3]\n", "'esac.R'", "one per control"),
+    ('noise: "x"\n', "'noise'", "number"),
+    ("K: 1" + "0" * 400 + "\n", "'K'", "magnitude"),
+    ("K: 100000\n", "'K'", "<= 64"),
+    ("target_cells: 1000000\n", "'target_cells'", "<= 2000"),
+    ("svm:\n  cell: 1.0e-6\n", "'svm.cell'", "2000 per axis"),
+    ("dt: 1.0e-12\n", "'dt'", ">= 1e-05"),
+    ("svm:\n  sigma: 1e-3\n  sigma: 2\n", "line 3", "duplicate key"),
+    ("a: [\n", "line 2", "not valid YAML"),
+    ("x: !!python/object/apply:os.system ['true']\n", "line 1", "could not determine a constructor"),
+    ("K: " + "[" * 60 + "]" * 60 + "\n", "nested deeper", ""),
+    ("noise: 0.1\nesac:\n  T: -1\n", "line 3", "'esac.T'"),
+]
+
+
+@pytest.mark.parametrize("text, key, needle", CONFIG_CASES, ids=[c[1] + c[2] for c in CONFIG_CASES])
+def test_bad_config_files_one_line(tmp_path, text, key, needle):
+    p = tmp_path / "c.yaml"
+    p.write_text(text)
+    rc, _, err = cli("run", "square", "--config", str(p), "--duration", "0.05", "--out", str(tmp_path / "o"))
+    one_line_error(rc, err, str(p), key, needle)
+    assert not (tmp_path / "o" / "result.npz").exists()  # refused before any work
+
+
+def test_yaml_11_exponent_is_a_number(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("svm:\n  sigma: 5e-2\ntarget:\n  uniform: 1E-1\n")
+    cfg = ep.load_config(p)
+    assert cfg.svm.sigma == 0.05 and cfg.target.uniform == 0.1
+
+
+def test_alias_bomb_refused_fast_and_not_echoed(tmp_path):
+    lines = ['a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]']
+    for i, name in enumerate("bcdefgh"):
+        prev = "abcdefg"[i]
+        lines.append(f"{name}: &{name} [" + ",".join([f"*{prev}"] * 9) + "]")
+    lines.append("K: [" + ",".join(["*h"] * 9) + "]")
+    p = tmp_path / "bomb.yaml"
+    p.write_text("\n".join(lines) + "\n")
+    rc, _, err = cli("config", "check", str(p))
+    line = one_line_error(rc, err, "aliases expanded")
+    assert "lol" not in line
+
+
+def test_non_utf8_and_json_duplicates(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_bytes(b"bounds: [[0, 1], [0, 1]]\nname: \xff\xfe\n")
+    one_line_error(*cli("config", "check", str(p))[::2], "not UTF-8", "line 2")
+    q = tmp_path / "c.json"
+    q.write_text('{"K": 3, "K": 4}')
+    one_line_error(*cli("config", "check", str(q))[::2], "'K'", "duplicate")
+
+
+def test_huge_value_is_shortened():
+    assert len(short("x" * 10**6)) <= 60
+    assert len(short([[1.0] * 1000] * 1000)) <= 60
+    e = ConfigError("got " + "y" * 10**5, source="f.yaml", key="k")
+    assert len(str(e)) <= 400 and "\n" not in str(e)
+
+
+SCENE_CASES = [
+    ("bounds: abc\n", "'bounds'"),
+    ("bounds: [[0, 1], [0, 1, 2]]\n", "'bounds[1]'"),
+    ("bounds: {a: 1}\n", "'bounds'"),
+    ('bounds: [[0, 1], ["0", 1]]\n', "'bounds[1]'"),
+    ("bounds: [[0, 1], [0, 1]]\nstart: [true, 0.1]\n", "'start'"),
+    ("bounds: [[0, 1], [0, 1]]\nstart: '0.1'\n", "'start'"),
+    ("bounds: [[0, 1], [0, 1]]\ndim: 2.5\n", "'dim'"),
+]
+
+
+@pytest.mark.parametrize("head, key", SCENE_CASES)
+def test_bad_scene_keys_one_line(tmp_path, head, key):
+    p = tmp_path / "s.yaml"
+    p.write_text(head + "objects: [{type: circle, center: [0.5, 0.5], radius: 0.1}]\n")
+    one_line_error(*cli("config", "check", str(p))[::2], str(p), key)
+
+
+@pytest.mark.parametrize(
+    "obj, needle",
+    [
+        ("{type: [circle], center: [0.5, 0.5], radius: 0.1}", "unknown object type"),
+        ("{type: circle, center: [0.5, '0.5'], radius: 0.1}", "'objects[0].center'"),
+        ("{type: circle, center: [0.5, 0.5], radius: 1e-3}", "evaluation cells"),
+        ("{type: polygon, vertices: [[0.2, 0.2], [0.8, 0.8], [0.8, 0.2], [0.2, 0.8]]}", "cross"),
+        ("{type: polygon, vertices: [[0.2, 0.2], [0.5, 0.2], [0.8, 0.2]]}", "no area"),
+        ("{type: polygon, vertices: [[0.2, 0.2], [0.2, 0.2], [0.2, 0.2]]}", "3 distinct"),
+        ("{type: polygon, vertices: [[0.2, 0.2], [0.5, 0.5], [0.8, 0.2], [0.5, 0.5], [0.5, 0.8]]}", "touches"),
+    ],
+)
+def test_bad_objects_one_line(tmp_path, obj, needle):
+    p = tmp_path / "s.yaml"
+    p.write_text(f"bounds: [[0, 1], [0, 1]]\nstart: [0.05, 0.95]\nobjects:\n  - {obj}\n")
+    rc, _, err = cli("run", str(p), "--duration", "0.05", "--out", str(tmp_path / "o"), "--quiet")
+    one_line_error(rc, err, str(p), needle)
+
+
+def test_huge_workspace_refused_with_the_memory_number(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text("bounds: [[0, 1000], [0, 1000]]\nobjects: [{type: circle, center: [500, 500], radius: 100}]\n")
+    line = one_line_error(*cli("run", str(p), "--duration", "0.05", "--out", str(tmp_path / "o"))[::2], "svm.cell")
+    assert "133334" in line  # the grid it would need
+    p.write_text("bounds: [[0, 100], [0, 100]]\nobjects: [{type: circle, center: [50, 50], radius: 10}]\n")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("svm:\n  cell: 0.06\n")  # 1667 cells per axis: each fits, the 2.8e6 cells in all do not
+    assert cli("config", "check", str(cfg))[0] == 0  # the file itself is fine
+    rc, _, err = cli("run", str(p), "--config", str(cfg), "--duration", "0.05", "--out", str(tmp_path / "o"))
+    one_line_error(rc, err, str(cfg), "'svm.cell'", "2.78e+06 cells", "at least 0.1")
+
+
+def test_too_many_objects(tmp_path):
+    objs = "\n".join(f"  - {{type: circle, center: [{0.02 + 0.0009 * i:.4f}, 0.5], radius: 0.01}}" for i in range(300))
+    p = tmp_path / "s.yaml"
+    p.write_text(f"bounds: [[0, 1], [0, 1]]\nobjects:\n{objs}\n")
+    one_line_error(*cli("config", "check", str(p))[::2], "at most 256")
+
+
+# -- valid input that crashed ----------------------------------------------------------------------
+def test_closed_ring_polygon_runs_like_the_open_one(tmp_path):
+    tri = [[0.3, 0.3], [0.7, 0.3], [0.5, 0.7]]
+    base = {"bounds": [[0, 1], [0, 1]], "start": [0.1, 0.1]}
+    open_ = scene_from_dict({**base, "objects": [{"type": "polygon", "vertices": tri}]})
+    ring = scene_from_dict({**base, "objects": [{"type": "polygon", "vertices": [*tri, tri[0]]}]})
+    rep = scene_from_dict({**base, "objects": [{"type": "polygon", "vertices": [tri[0], *tri, tri[2]]}]})
+    assert np.array_equal(open_.objects[0].vertices, ring.objects[0].vertices)
+    assert np.array_equal(open_.objects[0].vertices, rep.objects[0].vertices)
+    pts = np.random.default_rng(0).uniform(0, 1, (500, 2))
+    assert np.all(np.isfinite(ring.sdf(pts)))
+    cfg = ep.RunConfig(duration=2.0)
+    a, b = ep.simulate(open_, cfg, seed=1), ep.simulate(ring, cfg, seed=1)
+    assert np.array_equal(a.arrays["x"], b.arrays["x"]) and a.metrics["iou"] == b.metrics["iou"]
+    assert a.metrics["area_error"] is not None
+
+
+def test_normalise_polygon_reasons():
+    sq = np.array([[0.0, 0], [1, 0], [1, 1], [0, 1]])
+    assert np.array_equal(normalise_polygon(np.vstack([sq, sq[:1]])), sq)
+    for bad, why in (
+        (np.array([[0.0, 0], [1, 0], [0, 0]]), "3 distinct"),
+        (np.array([[0.0, 0], [1, 1], [1, 0], [0, 1]]), "cross"),
+        (np.array([[0.0, 0], [1, 0], [2, 0]]), "no area"),
+    ):
+        with pytest.raises(ValueError, match=why):
+            normalise_polygon(bad)
+
+
+def test_scene_file_without_a_start_on_a_vertex(tmp_path):
+    """The README's example without its optional start: the default start (10 % in from
+    the corner) is the triangle's vertex [0.1, 0.1]; another free start is taken."""
+    text = (ROOT / "README.md").read_text()
+    block = text.split("## Scene files", 1)[1].split("```yaml\n", 1)[1].split("```", 1)[0]
+    p = tmp_path / "readme.yaml"
+    p.write_text("\n".join(ln for ln in block.splitlines() if not ln.startswith("start:")) + "\n")
+    sc = load_scene(p)
+    assert sc.sdf(sc.start[None])[0] > 0
+    assert cli("config", "check", str(p))[0] == 0
+
+
+def test_3d_run_before_first_contact_and_one_tick_run(tmp_path):
+    rc, out, err = cli("run", "torus", "--duration", "0.1", "--out", str(tmp_path / "t"), "--quiet")
+    assert rc == 0, err
+    assert "volume IoU 0.000" in out and (tmp_path / "t" / "summary.png").stat().st_size > 1000
+    m = json.loads((tmp_path / "t" / "metrics.json").read_text())
+    assert m["first_contact_s"] is None
+    rc, _, err = cli("run", "square", "--duration", "0.01", "--out", str(tmp_path / "s"), "--quiet")
+    assert rc == 0, err
+    one_line_error(*cli("run", "square", "--duration", "0.004")[::2], "--duration", "one control period")
+
+
+# -- files -------------------------------------------------------------------------------------------
+def test_output_paths_one_line(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    for out in (f, Path("/dev/null"), f / "sub", tmp_path / ("x" * 300)):
+        rc, _, err = cli("run", "square", "--duration", "0.05", "--out", str(out), "--quiet")
+        one_line_error(rc, err)
+    with pytest.raises(OutputError, match="not a directory"):
+        prepare_output_dir(f)
+
+
+class _Full:
+    """A file object whose writes fail like a full disk after ``room`` bytes."""
+
+    def __init__(self, fd: int, mode: str, room: int = 100, code: int = errno.ENOSPC):
+        self.fh, self.room, self.code = os.fdopen(fd, mode), room, code
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.fh.close()
+
+    def write(self, data: bytes) -> int:
+        self.fh.write(data[: self.room])
+        raise OSError(self.code, os.strerror(self.code))
+
+    def flush(self) -> None:
+        self.fh.flush()
+
+    def fileno(self) -> int:
+        return self.fh.fileno()
+
+
+@pytest.mark.parametrize("code", [errno.ENOSPC, errno.EROFS, errno.EACCES])
+def test_failed_write_keeps_the_earlier_file(tmp_path, code):
+    p = tmp_path / "summary.png"
+    p.write_bytes(b"earlier")
+    with pytest.raises(OutputError) as exc:
+        atomic_write_bytes(p, b"new" * 1000, opener=lambda fd, mode: _Full(fd, mode, code=code))
+    assert os.strerror(code) in str(exc.value) and "\n" not in str(exc.value)
+    assert p.read_bytes() == b"earlier"
+    assert list(tmp_path.iterdir()) == [p]  # no temporary file left
+
+
+def test_disk_full_during_a_run_is_one_line_and_keeps_results(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    assert cli("run", "square", "--duration", "0.3", "--out", str(out), "--quiet")[0] == 0
+    before = {f.name: f.read_bytes() for f in out.iterdir()}
+    (out / ".summary.png.abc123.tmp").write_bytes(b"stale")  # a killed earlier write
+
+    import ergoprobe.record as record
+
+    real = record.atomic_write_bytes
+    monkeypatch.setattr(
+        record, "atomic_write_bytes", lambda path, data: real(path, data, opener=lambda fd, m: _Full(fd, m))
+    )
+    rc, _, err = cli("run", "square", "--duration", "0.3", "--seed", "5", "--out", str(out), "--quiet")
+    one_line_error(rc, err, "No space left on device", "unchanged")
+    assert {f.name: f.read_bytes() for f in out.iterdir()} == before  # stale .tmp removed too
+
+
+def test_plot_of_broken_run_dirs(tmp_path):
+    out = tmp_path / "r"
+    assert cli("run", "square", "--duration", "0.2", "--out", str(out), "--quiet")[0] == 0
+    npz = (out / "result.npz").read_bytes()
+    (out / "result.npz").write_bytes(npz[: len(npz) // 2])
+    one_line_error(*cli("plot", str(out))[::2], "result.npz")
+    (out / "result.npz").write_bytes(npz)
+    (out / "config.json").write_text('{"scene": ')
+    one_line_error(*cli("plot", str(out))[::2], "config.json", "line")
+    (out / "config.json").write_text("[1, 2]")
+    one_line_error(*cli("plot", str(out))[::2], "config.json")
+
+
+# -- memory ------------------------------------------------------------------------------------------
+def test_snapshots_are_thinned_to_a_bound():
+    """A run of 1.5 x MAX_SNAPSHOTS snapshot periods keeps at most MAX_SNAPSHOTS, evenly
+    spaced, and the last tick's."""
+    cfg = ep.RunConfig(duration=0.02 * 1.5 * MAX_SNAPSHOTS, snapshot_every=0.02)
+    a = ep.simulate(load_scene("square"), cfg, seed=0).arrays
+    t = a["snap_t"]
+    assert len(t) <= MAX_SNAPSHOTS and len(a["snap_P"]) == len(t)
+    assert np.allclose(np.diff(t[:-1]), 0.04) and t[-1] == pytest.approx(a["t"][-1])
+
+
+# -- documents of the README and docs ----------------------------------------------------------------
+def _scene_blocks() -> list[tuple[str, str]]:
+    out = []
+    for md in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for i, block in enumerate(md.read_text().split("```yaml\n")[1:]):
+            body = block.split("```", 1)[0]
+            if "objects:" in body and "path:" not in body:  # mesh scenes need their files
+                out.append((f"{md.name}#{i}", body))
+    return out
+
+
+@pytest.mark.parametrize("name, body", _scene_blocks(), ids=[n for n, _ in _scene_blocks()])
+def test_documented_scene_files_run(tmp_path, name, body):
+    p = tmp_path / "scene.yaml"
+    p.write_text(body)
+    rc, _, err = cli("run", str(p), "--duration", "0.1", "--out", str(tmp_path / "o"), "--quiet")
+    assert rc == 0, f"{name}: {err}"
+
+
+def test_strict_reader_reads_what_safe_load_reads(tmp_path):
+    """Apart from its refusals (and YAML 1.1's ``1e-3``), the reader gives yaml.safe_load's data."""
+    import yaml
+
+    text = (ROOT / "README.md").read_text().split("## Scene files", 1)[1].split("```yaml\n", 1)[1]
+    text = text.split("```", 1)[0] + "extra: {a: [1, 2.5, .inf, null, true, 'x'], b: &r [3], c: *r}\n"
+    p = tmp_path / "d.yaml"
+    p.write_text(text)
+    doc = read_document(p)
+    assert doc.data == yaml.safe_load(text)
+    assert doc.lines["objects[1]"] == 1 + text.splitlines().index(
+        next(ln for ln in text.splitlines() if "type: box" in ln)
+    )
