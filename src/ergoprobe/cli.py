@@ -259,15 +259,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _check_budget(scene: Scene, cfg: RunConfig, config_file: Path | None) -> None:
     """The run's memory and time budgets (:func:`ergoprobe.budget.check_run`), an error
-    naming the configuration file where the setting came from."""
+    naming the configuration file the setting came from, else the scene's."""
     from ergoprobe.budget import check_run
 
     try:
         check_run(scene, cfg)
     except ConfigError as exc:
-        if exc.source is not None or config_file is None:
+        if exc.source is not None:
             raise
-        raise ConfigError(exc.message, source=str(config_file), key=exc.key) from None
+        raise ConfigError(exc.message, source=str(config_file or scene.source), key=exc.key) from None
 
 
 def _print_metrics(m: dict[str, Any], name: str, seed: int, out: Path) -> None:

@@ -212,8 +212,9 @@ def _loader_class() -> type:
 def _read_yaml(text: str, src: str) -> Document:
     import yaml
 
-    loader = _loader_class()(text)
+    loader = None
     try:
+        loader = _loader_class()(text)  # its reader refuses control characters here already
         node = loader.get_single_node()
         if node is None:
             return Document({}, {}, src)
@@ -224,12 +225,16 @@ def _read_yaml(text: str, src: str) -> Document:
         mark = getattr(exc, "problem_mark", None)
         line = mark.line + 1 if mark is not None else None
         at = f" (column {mark.column + 1})" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc)
+        problem = getattr(exc, "problem", None) or getattr(exc, "reason", None) or str(exc)
+        if isinstance(exc, yaml.reader.ReaderError):
+            line = text[: exc.position].count("\n") + 1
+            problem = f"character #x{exc.character:04x} is not allowed" if isinstance(exc.character, int) else problem
         raise ConfigError(f"not valid YAML{at}: {_one_line(problem)}", source=src, line=line) from None
     except RecursionError:
         raise ConfigError(f"nested deeper than {MAX_DEPTH} levels", source=src) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     return Document(data, lines, src)
 
 

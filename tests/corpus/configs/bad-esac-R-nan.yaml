@@ -1,0 +1,2 @@
+esac:
+  R: .nan

@@ -1,0 +1,2 @@
+esac:
+  T: .inf

@@ -1,0 +1,1 @@
+esac: !!python/object/apply:os.system ["echo pwned"]

@@ -1,0 +1,1 @@
+target_cells: 1000000

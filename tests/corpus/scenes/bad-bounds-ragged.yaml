@@ -1,0 +1,2 @@
+bounds: [[0, 1], [0]]
+objects: [{type: circle, center: [0.5, 0.5], radius: 0.1}]

@@ -1,0 +1,3 @@
+bounds: [[0, 1], [0, 1]]
+start: [true, 0.1]
+objects: [{type: circle, center: [0.5, 0.5], radius: 0.1}]
