@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
 import signal
 from pathlib import Path
 
@@ -29,10 +30,12 @@ from ergoprobe.cli import main
 CORPUS = Path(__file__).parent / "corpus"
 #: Seconds one example may take (a hang fails the test instead of stalling the suite).
 DEADLINE_S = 60
+#: ``ERGOPROBE_FUZZ_EXAMPLES=500`` searches longer, with fresh random examples (to hunt, not in CI).
+_HUNT = int(os.environ.get("ERGOPROBE_FUZZ_EXAMPLES", "0"))
 FUZZ = settings(
-    max_examples=15,
+    max_examples=_HUNT or 15,
     deadline=None,  # the alarm below is the deadline: a run also draws its figure
-    derandomize=True,
+    derandomize=not _HUNT,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture],
     database=None,
 )

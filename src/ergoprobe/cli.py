@@ -449,8 +449,8 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     if bounds is not None and bounds.shape[0] != log.dim:
         raise ConfigError(f"a {log.dim}D log needs {2 * log.dim} numbers", source="argument", key="--bounds")
     out = args.out or Path("runs") / f"estimate-{args.log.stem}"
-    prepare_output_dir(out)
     result = estimate_log(log, cfg, bounds=bounds, scene=scene)
+    prepare_output_dir(out)
     result.save(out)
     plot_replay(result, out / "summary.png")
     m = result.metrics

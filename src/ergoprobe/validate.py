@@ -433,7 +433,7 @@ def check_fields(cls: type, values: Mapping[str, Any], prefix: str = "") -> None
     fields = {f.name: f for f in dataclasses.fields(cls)}
     for name, value in values.items():
         f = fields.get(name)
-        if f is None or dataclasses.is_dataclass(value) or isinstance(value, Mapping):
+        if f is None or dataclasses.is_dataclass(value):  # a settings table checks itself
             continue
         ann = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
         check_value(value, ann, prefix + name, f.metadata.get("rule"))

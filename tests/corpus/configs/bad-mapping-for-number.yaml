@@ -1,0 +1,3 @@
+noise: {a: 1}
+svm:
+  weight: [count]
