@@ -261,6 +261,9 @@ class _Full:
     def fileno(self) -> int:
         return self.fh.fileno()
 
+    def __getattr__(self, name: str):  # tell, seek, seekable: as the real file
+        return getattr(self.fh, name)
+
 
 @pytest.mark.parametrize("code", [errno.ENOSPC, errno.EROFS, errno.EACCES])
 def test_failed_write_keeps_the_earlier_file(tmp_path, code):
@@ -281,10 +284,8 @@ def test_disk_full_during_a_run_is_one_line_and_keeps_results(tmp_path, monkeypa
 
     import ergoprobe.record as record
 
-    real = record.atomic_write_bytes
-    monkeypatch.setattr(
-        record, "atomic_write_bytes", lambda path, data: real(path, data, opener=lambda fd, m: _Full(fd, m))
-    )
+    real = record.atomic_write  # every write of a run goes through it: arrays, JSON, figures
+    monkeypatch.setattr(record, "atomic_write", lambda path, write, opener=None: real(path, write, _Full))
     rc, _, err = cli("run", "square", "--duration", "0.3", "--seed", "5", "--out", str(out), "--quiet")
     one_line_error(rc, err, "No space left on device", "unchanged")
     assert {f.name: f.read_bytes() for f in out.iterdir()} == before  # stale .tmp removed too

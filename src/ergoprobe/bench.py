@@ -217,6 +217,8 @@ def run_hour() -> tuple[float, float]:
 #: One simulated hour may hold at most this much resident memory, and its ``result.npz`` at
 #: most this many bytes (``memory_*`` keys of the bench).
 HOUR_RSS_MB, HOUR_NPZ_MB = 200.0, 100.0
+#: The runs ``ergoprobe bench --quick`` extrapolates the hour's memory from (seconds).
+QUICK_MEMORY_RUNS = (15.0, 30.0, 60.0)
 
 _CHILD = (
     "import json, sys; from ergoprobe.bench import _memory_child;"
@@ -267,10 +269,12 @@ def memory_hour(durations: tuple[float, ...] | None) -> dict[str, float]:
     """Peak resident memory and ``result.npz`` size of one simulated hour: measured
     (``durations=None``), or extrapolated linearly to 3600 s from runs of ``durations``.
 
-    The short runs snapshot every 0.05 s, so that each already holds the most snapshots a
-    run keeps (:data:`ergoprobe.budget.MAX_SNAPSHOTS`, as the hour does); what still grows
-    with the length is the per-tick trajectory, linear in it: the least-squares line through
-    the runs' points, taken at 3600 s, is the estimate.
+    The short runs snapshot every 0.05 s, so that each is past the first thinning of its
+    snapshots (:data:`ergoprobe.budget.MAX_SNAPSHOTS` periods, 12.8 s); thinning halves the
+    count and doubles the period, so runs whose lengths differ by factors of 2 hold the same
+    number of snapshots, as the hour holds at most that many. What still grows with the
+    length is the per-tick trajectory, linear in it: the least-squares line through the runs'
+    points, taken at 3600 s, is the estimate. Give ``durations`` a factor of 2 apart.
     """
     if durations is None:
         r = memory_case(3600.0)
@@ -334,8 +338,8 @@ def run_bench(config: BenchConfig, log: Callable[[str], None] = print) -> dict[s
             out["memory"] = {"memory_hour_rss_mb": hour["peak_rss_mb"], "memory_hour_npz_mb": hour["npz_mb"]}
             out["memory"]["memory_method"] = 0.0
         else:
-            log("memory: runs of 20 and 60 s, extrapolated to one hour ...")
-            out["memory"] = memory_hour((20.0, 60.0))
+            log("memory: runs of 15, 30 and 60 s, extrapolated to one hour ...")
+            out["memory"] = memory_hour(QUICK_MEMORY_RUNS)
     out["ratios"] = ratios(out)
     out["bench_wall_s"] = time.perf_counter() - t0
     return out
@@ -409,7 +413,7 @@ def table(res: dict[str, Any]) -> str:
         rows.append(f"| step ms, simulated hour | first / last minute | {a:.3f} / {b:.3f} | | {b / a:.2f} |")
     mem = res.get("memory", {})
     if "memory_hour_rss_mb" in mem:
-        how = "measured" if not mem.get("memory_method") else "extrapolated from 20 and 60 s"
+        how = "measured" if not mem.get("memory_method") else "extrapolated from 15, 30, 60 s"
         rows.append(f"| peak RSS (MB), simulated hour | {how} | {mem['memory_hour_rss_mb']:.0f} | | |")
         rows.append(f"| result.npz (MB), simulated hour | {how} | {mem['memory_hour_npz_mb']:.1f} | | |")
     checks = []

@@ -49,14 +49,20 @@ def _write_error(path: Path, exc: OSError) -> OutputError:
 
 
 def atomic_write_bytes(path: Path, data: bytes, opener: Callable[..., Any] = os.fdopen) -> None:
-    """Write ``data`` to ``path`` through a temporary file and a rename.
+    """Write ``data`` to ``path`` through a temporary file and a rename (see :func:`atomic_write`)."""
+    atomic_write(path, lambda fh: fh.write(data), opener)
+
+
+def atomic_write(path: Path, write: Callable[[Any], Any], opener: Callable[..., Any] = os.fdopen) -> None:
+    """Call ``write(fh)`` on a temporary file beside ``path``, then rename it to ``path``
+    (a large file is streamed, never held in memory whole).
 
     Parameters
     ----------
     path
         The target; its folder is made if needed.
-    data
-        The bytes.
+    write
+        Writes the content to the binary file object it is given.
     opener
         Opens the temporary file's descriptor for writing (a test injects faults here).
 
@@ -78,7 +84,7 @@ def atomic_write_bytes(path: Path, data: bytes, opener: Callable[..., Any] = os.
         os.umask(umask)
         os.fchmod(fd, 0o666 & ~umask)
         with opener(fd, "wb") as fh:
-            fh.write(data)
+            write(fh)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -192,11 +198,7 @@ class RunResult:
     def save(self, out_dir: str | Path) -> Path:
         """Write ``config.json``, ``result.npz`` and ``metrics.json`` atomically."""
         out = prepare_output_dir(out_dir)
-        import io
-
-        buf = io.BytesIO()
-        np.savez_compressed(buf, **self.arrays)
-        atomic_write_bytes(out / "result.npz", buf.getvalue())
+        atomic_write(out / "result.npz", lambda fh: np.savez_compressed(fh, **self.arrays))
         atomic_write_json(out / "config.json", self.config)
         atomic_write_json(out / "metrics.json", self.metrics)
         return out
