@@ -321,15 +321,58 @@ def _scene_blocks() -> list[tuple[str, str]]:
     for md in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
         for i, block in enumerate(md.read_text().split("```yaml\n")[1:]):
             body = block.split("```", 1)[0]
-            if "objects:" in body and "path:" not in body:  # mesh scenes need their files
+            if "objects:" in body:
                 out.append((f"{md.name}#{i}", body))
     return out
 
 
+def _blocks(lang: str) -> list[tuple[str, str]]:
+    out = []
+    for md in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for i, block in enumerate(md.read_text().split(f"```{lang}\n")[1:]):
+            out.append((f"{md.name}#{i}", block.split("```", 1)[0]))
+    return out
+
+
+def test_documented_commands_parse():
+    """Every ``ergoprobe ...`` line of a shell block in the README and docs parses."""
+    import shlex
+
+    from ergoprobe.cli import _parser
+
+    lines = [
+        (name, ln.split("#")[0].strip())
+        for name, body in _blocks("bash") + _blocks("sh") + _blocks("")
+        for ln in body.splitlines()
+        if ln.strip().startswith("ergoprobe ") and "[" not in ln and "|" not in ln
+    ]
+    assert len(lines) >= 5
+    for name, ln in lines:
+        try:
+            _parser().parse_args(shlex.split(ln)[1:])
+        except SystemExit as exc:  # --help / --version exit 0
+            assert exc.code == 0, f"{name}: {ln}"
+
+
+@pytest.mark.parametrize(
+    "name, body", [b for b in _blocks("python") if b[1].startswith("import ergoprobe")], ids=lambda v: str(v)[:20]
+)
+def test_documented_python_blocks_run(tmp_path, monkeypatch, name, body):
+    """The README's and docs' self-contained Python blocks run (durations cut to 0.3 s)."""
+    import re
+
+    monkeypatch.chdir(tmp_path)
+    exec(compile(re.sub(r"duration=[0-9.]+", "duration=0.3", body), name, "exec"), {})
+
+
 @pytest.mark.parametrize("name, body", _scene_blocks(), ids=[n for n, _ in _scene_blocks()])
 def test_documented_scene_files_run(tmp_path, name, body):
+    import yaml
+
+    data = yaml.safe_load(body)
+    data["objects"] = [o for o in data["objects"] if o.get("type") != "mesh"]  # a mesh needs its file
     p = tmp_path / "scene.yaml"
-    p.write_text(body)
+    p.write_text(yaml.safe_dump(data))
     rc, _, err = cli("run", str(p), "--duration", "0.1", "--out", str(tmp_path / "o"), "--quiet")
     assert rc == 0, f"{name}: {err}"
 

@@ -393,6 +393,7 @@ def _with_sensing(cfg: object, name: str | None) -> object:
 def _cmd_compare(args: argparse.Namespace) -> int:
     from ergoprobe.config import RunConfig, load_config
     from ergoprobe.experiments.compare import CompareConfig, format_table, run
+    from ergoprobe.record import prepare_output_dir
 
     names = tuple(n.strip() for n in args.controllers.split(",") if n.strip())
     try:
@@ -411,6 +412,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         if exc.source is None:
             raise ConfigError(exc.message, source="argument", key=f"--{exc.key}" if exc.key else None) from None
         raise
+    prepare_output_dir(cc.out)  # a folder that cannot be written fails now, not after the trials
     res = run(cc)
     print(format_table(res.summary))
     print(f"{res.n_run} trials run, {len(res.rows) - res.n_run} already done -> {res.out}")
