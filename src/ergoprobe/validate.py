@@ -32,6 +32,8 @@ MAX_DEPTH = 32
 MAX_NODES = 500_000
 #: Largest magnitude of a number in a settings field (a huge integer literal is refused).
 MAX_MAGNITUDE = 1e12
+#: Smallest magnitude of a nonzero number in a settings field (1e-300 would overflow ``1 / x**2``).
+MIN_MAGNITUDE = 1e-12
 #: Longest string value of a settings field.
 MAX_STRING = 200
 #: Longest list of numbers in a settings field.
@@ -345,6 +347,8 @@ def _number(v: Any, integer: bool, key: str) -> float | int:
         raise ConfigError(f"must be a finite number, got {v!r}", key=key)
     if abs(v) > MAX_MAGNITUDE:
         raise ConfigError(f"must be at most {MAX_MAGNITUDE:g} in magnitude, got {v:g}", key=key)
+    if v != 0 and abs(v) < MIN_MAGNITUDE:
+        raise ConfigError(f"must be 0 or at least {MIN_MAGNITUDE:g} in magnitude, got {v:g}", key=key)
     return v
 
 

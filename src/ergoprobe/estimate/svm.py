@@ -70,11 +70,11 @@ class EstimatorConfig:
         surface in the same time, so a wider kernel spreads each contact further along it.
     """
 
-    sigma: float = field(default=0.07, metadata=rule(gt=0))
+    sigma: float = field(default=0.07, metadata=rule(ge=1e-6))
     C: float = field(default=10.0, metadata=rule(gt=0, le=1e6))
     cell: float = field(default=0.0075, metadata=rule(gt=0))
     weight: str = "count"
-    sigma_3d: float | None = field(default=0.12, metadata=rule(gt=0))
+    sigma_3d: float | None = field(default=0.12, metadata=rule(ge=1e-6))
     cell_3d: float | None = field(default=0.02, metadata=rule(gt=0))
 
     def __post_init__(self) -> None:

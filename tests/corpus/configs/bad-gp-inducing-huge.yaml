@@ -1,0 +1,3 @@
+estimator: gp
+gp:
+  inducing: 5000

@@ -1,0 +1,3 @@
+estimator: gp
+gp:
+  sigma: 1e-300
