@@ -258,6 +258,7 @@ def within_reach(mask: np.ndarray, seen: np.ndarray, grid: Grid, radius: float) 
     return shape_mask((mask & near).astype(float), 0.5)
 
 
+
 def smooth_sum(values: GridValues, grid: Grid, width: float) -> GridValues:
     """``s(x) = sum_c values_c exp(-|x - x_c|^2 / width^2)`` over the cells ``c``, at every cell.
 

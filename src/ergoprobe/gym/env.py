@@ -180,23 +180,18 @@ class ShapeExploreEnv(gym.Env):
         span = hi - lo  # measured positions may stray past the box by their noise
 
         def box(low: Any, high: Any, shape: tuple[int, ...]) -> spaces.Box:
-            return spaces.Box(
-                np.broadcast_to(low, shape).astype(np.float32),
-                np.broadcast_to(high, shape).astype(np.float32),
-                dtype=np.float32,
-            )
+            return spaces.Box(np.broadcast_to(low, shape).astype(np.float32),
+                              np.broadcast_to(high, shape).astype(np.float32), dtype=np.float32)
 
-        obs = spaces.Dict(
-            {
-                "state": box(-np.inf, np.inf, (comp.dynamics.n_x,)),
-                "points": box(lo - span, hi + span, (k, n)),
-                "labels": box(-1.0, 1.0, (k,)),
-                "blocked": box(0.0, 1.0, (k,)),
-                "posterior": box(0.0, 1.0, c),
-                "target": box(0.0, np.inf, c),
-                "time": box(0.0, np.inf, (1,)),
-            }
-        )
+        obs = spaces.Dict({
+            "state": box(-np.inf, np.inf, (comp.dynamics.n_x,)),
+            "points": box(lo - span, hi + span, (k, n)),
+            "labels": box(-1.0, 1.0, (k,)),
+            "blocked": box(0.0, 1.0, (k,)),
+            "posterior": box(0.0, 1.0, c),
+            "target": box(0.0, np.inf, c),
+            "time": box(0.0, np.inf, (1,)),
+        })
         return action, obs
 
     # -- the Gymnasium API -----------------------------------------------------------------
