@@ -10,6 +10,7 @@ a table and writes JSON. Runs are saved under ``--out`` and reused on a second c
     python benchmarks/quality.py --variant k15 '{"K": 15}' --seeds 20 --jobs 2
     python benchmarks/quality.py --shapes clover --errors docs/img   # + where each start errs
     python benchmarks/quality.py --shapes held-out                 # the held-out shapes
+    python benchmarks/quality.py --scheduler tcp://HOST:8786       # the runs on a Dask cluster
 
 Each variant is a name and a JSON mapping of ``RunConfig`` keys laid over the defaults.
 ``--shapes`` takes built-in scene names and the names of :data:`HELD_OUT`, shapes made for
@@ -30,6 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from ergoprobe.config import config_from_dict
+from ergoprobe.errors import ConfigError
+from ergoprobe.executor import ExecutorConfig
 from ergoprobe.experiments.runs import RunSpec, execute, load_metrics, load_result
 from ergoprobe.record import atomic_write_json
 from ergoprobe.recorder import RULES
@@ -145,17 +148,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--scheduler", default=None, help="Dask scheduler tcp://HOST:PORT or local:N (default: processes)")
     ap.add_argument("--out", type=Path, default=Path("runs/quality"))
     ap.add_argument("--json", type=Path, default=Path("quality.json"))
     ap.add_argument("--errors", type=Path, metavar="DIR", help="also draw errors_<variant>_<shape>.png of the starts")
     a = ap.parse_args(argv)
+    try:
+        ex = ExecutorConfig(jobs=a.jobs, scheduler=a.scheduler)
+    except ConfigError as exc:
+        ap.error(f"--{exc.key}: {exc.message}")
     variants = {n: json.loads(j) for n, j in a.variant} if a.variant else DEFAULT_VARIANTS
     if a.noisy:
         variants = {f"{v}+{k}" if k else v: {**ch, **nz} for v, ch in variants.items() for k, nz in NOISY.items()}
     shapes = [x for s in a.shapes.split(",") for x in SETS.get(s, (s,))]
     t0 = time.perf_counter()
     plan = {(v, s): specs_for(v, ch, s, a.seeds, a.duration) for v, ch in variants.items() for s in shapes}
-    execute([x for own, rs in plan.values() for x in (own, *rs)], a.out, a.jobs, verbose=False)
+    execute([x for own, rs in plan.values() for x in (own, *rs)], a.out, ex, verbose=False)
     results: dict = {"seeds": a.seeds, "duration": a.duration, "variants": variants, "shapes": {}}
     print(
         f"| variant | shape | own start IoU | median IoU [min, max] over {a.seeds} starts | median area error | "

@@ -93,7 +93,7 @@ def run_all(names: Sequence[str] | None, config: ExperimentConfig) -> dict[str, 
     for mod in modules.values():
         if hasattr(mod, "plan"):
             specs += mod.plan(config)
-    stats = execute(specs, config.runs_dir, config.n_jobs, config.verbose)
+    stats = execute(specs, config.runs_dir, config.executor, config.verbose)
     out: dict[str, dict[str, Any]] = {}
     for name, mod in modules.items():
         t_e = time.perf_counter()

@@ -66,7 +66,7 @@ def table_markdown(rows: dict[str, dict[str, Any]], n: int, duration: float) -> 
 
 def run(config: ExperimentConfig) -> dict[str, Any]:
     """Simulate (or reuse) the sweeps and write ``table_area_error.md``."""
-    execute(plan(config), config.runs_dir, config.n_jobs, config.verbose)
+    execute(plan(config), config.runs_dir, config.executor, config.verbose)
     rows: dict[str, dict[str, Any]] = {}
     claims = []
     for shape, paper in PAPER.items():

@@ -111,7 +111,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     from ergoprobe.worlds.arm.world import Arm
 
     specs = plan(config)
-    execute(specs, config.runs_dir, config.n_jobs, config.verbose)
+    execute(specs, config.runs_dir, config.executor, config.verbose)
     duration, n = _length(config)
     numbers = {
         shape: _numbers([load_metrics(s, config.runs_dir) for s in specs if s.name == f"{shape}-arm"])

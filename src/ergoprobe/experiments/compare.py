@@ -5,7 +5,7 @@ run seed; the same starts (and run seeds) for every controller. Each finished (c
 written atomically to ``DIR/trials/<controller>/trial-NNN.json`` (with its figure data in a
 ``.npz`` beside it) and skipped when the comparison runs again on the same ``DIR``; then
 ``trials.csv``, ``summary.json`` and ``fig_geer_vs_esac.png`` are written from all finished
-trials. Trials run in parallel processes. Depends on :mod:`ergoprobe.sim`; the figure on
+trials. Trials run on :mod:`ergoprobe.executor` (local processes or a Dask cluster). Depends on :mod:`ergoprobe.sim`; the figure on
 :mod:`ergoprobe.plot.compare`.
 """
 
@@ -15,10 +15,8 @@ import csv
 import hashlib
 import io
 import json
-import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,6 +25,7 @@ import numpy as np
 
 from ergoprobe.config import RunConfig
 from ergoprobe.errors import ConfigError
+from ergoprobe.executor import ExecutorConfig, available_cores, check_scheduler, run_tasks
 from ergoprobe.record import atomic_write_bytes, atomic_write_json
 from ergoprobe.registry import CONTROLLERS
 from ergoprobe.world.scene import Scene, load_scene, random_start
@@ -69,6 +68,9 @@ class CompareConfig:
         Seed of the initial conditions and of the trials' run seeds.
     jobs
         Worker processes; ``None`` for all cores.
+    scheduler
+        Dask scheduler (``tcp://HOST:PORT`` or ``local:N``) instead of local processes
+        (:class:`ergoprobe.executor.ExecutorConfig`).
     out
         Result directory.
     run
@@ -83,6 +85,7 @@ class CompareConfig:
     controllers: tuple[str, ...] = ("esac", "geer")
     seed: int = 0
     jobs: int | None = None
+    scheduler: str | None = None
     out: Path = Path("runs/compare-multi")
     run: RunConfig = field(default_factory=RunConfig)
     progress: bool = True
@@ -94,6 +97,8 @@ class CompareConfig:
             raise ConfigError(f"must be a whole number >= 1, got {self.trials!r}", key="trials")
         if self.jobs is not None and (isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs < 1):
             raise ConfigError(f"must be a whole number >= 1, got {self.jobs!r}", key="jobs")
+        if self.scheduler is not None:
+            check_scheduler(self.scheduler)
         if not self.controllers:
             raise ConfigError("name at least one controller", key="controllers")
         for name in self.controllers:
@@ -182,8 +187,8 @@ def _fmt(v: Any) -> Any:
     return float(f"{v:.6g}") if isinstance(v, float) else v
 
 
-def run_trial(trial: Trial) -> dict[str, Any]:
-    """Simulate one trial, write its JSON and figure data atomically, return its row."""
+def simulate_trial(trial: Trial) -> tuple[dict[str, Any], bytes, dict[str, Any]]:
+    """Worker: simulate one trial; its row, its figure data (``.npz`` bytes) and its JSON record."""
     from ergoprobe.sim import simulate
 
     scene = trial.scene.with_start(np.array(trial.start))
@@ -215,11 +220,21 @@ def run_trial(trial: Trial) -> dict[str, Any]:
         mask=a["snap_mask"][-1],
         target_grid=np.array(result.config["target_grid"]),
     )
-    path = trial.json_path
-    atomic_write_bytes(path.with_suffix(".npz"), buf.getvalue())
-    # the JSON is the completion marker: written last
     record = {"key": trial.key, "start": list(trial.start), "row": row, "cpu_s": cpu_s}
-    atomic_write_json(path, {**record, "metrics": m, "config": result.config})
+    return row, buf.getvalue(), {**record, "metrics": m, "config": result.config}
+
+
+def save_trial(trial: Trial, npz: bytes, record: dict[str, Any]) -> None:
+    """Write a trial's figure data and JSON atomically; the JSON (the completion marker) last."""
+    path = trial.json_path
+    atomic_write_bytes(path.with_suffix(".npz"), npz)
+    atomic_write_json(path, record)
+
+
+def run_trial(trial: Trial) -> dict[str, Any]:
+    """Simulate one trial in this process, write its files, return its row."""
+    row, npz, record = simulate_trial(trial)
+    save_trial(trial, npz, record)
     return row
 
 
@@ -238,21 +253,6 @@ def _load_done(trial: Trial) -> dict[str, Any] | None:
             source=str(path),
         )
     return data["row"]
-
-
-def _limit_threads() -> None:
-    # one BLAS thread per worker: the workers already use every core
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(1)
-
-
-def default_jobs() -> int:
-    """All cores this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not on Linux
-        return max(1, os.cpu_count() or 1)
 
 
 def plan_trials(config: CompareConfig, scene: Scene | None = None) -> list[Trial]:
@@ -280,31 +280,22 @@ def plan_trials(config: CompareConfig, scene: Scene | None = None) -> list[Trial
 
 def execute(
     tasks: Sequence[Trial],
-    jobs: int,
+    jobs: int | ExecutorConfig,
     on_done: Callable[[dict[str, Any]], None] | None = None,
+    progress: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Run ``tasks`` on ``jobs`` processes (in this process when ``jobs == 1``); rows in task order."""
+    """Run ``tasks`` where ``jobs`` says (processes, 1: this one; or an executor) and save
+    each as it finishes; rows in task order. ``progress``: the progress bar's label, if any."""
+    ex = jobs if isinstance(jobs, ExecutorConfig) else ExecutorConfig(jobs=max(1, int(jobs)))
     rows: dict[int, dict[str, Any]] = {}
-    if jobs <= 1 or len(tasks) <= 1:
-        for i, t in enumerate(tasks):
-            rows[i] = run_trial(t)
-            if on_done:
-                on_done(rows[i])
-        return [rows[i] for i in range(len(tasks))]
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), initializer=_limit_threads)
-    try:
-        futures: dict[Future, int] = {pool.submit(run_trial, t): i for i, t in enumerate(tasks)}
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in done:
-                rows[futures[f]] = f.result()
-                if on_done:
-                    on_done(rows[futures[f]])
-    except BaseException:
-        pool.shutdown(wait=True, cancel_futures=True)  # finished trials stay on disk
-        raise
-    pool.shutdown(wait=True)
+
+    def done(i: int, out: tuple[dict[str, Any], bytes, dict[str, Any]]) -> None:
+        save_trial(tasks[i], out[1], out[2])  # finished trials stay on disk when interrupted
+        rows[i] = out[0]
+        if on_done:
+            on_done(rows[i])
+
+    run_tasks(simulate_trial, list(tasks), ex, done, desc=progress or "", unit="trial", progress=progress is not None)
     return [rows[i] for i in range(len(tasks))]
 
 
@@ -407,17 +398,8 @@ def run(config: CompareConfig, figure: bool = True) -> CompareResult:
     )
     done = {i: r for i, t in enumerate(tasks) if (r := _load_done(t)) is not None}
     todo = [i for i in range(len(tasks)) if i not in done]
-    jobs = config.jobs or default_jobs()
-    bar = None
-    if config.progress and todo:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(todo), unit="trial", desc=f"compare {scene.name}", leave=False, mininterval=1.0)
-    try:
-        new = execute([tasks[i] for i in todo], jobs, on_done=(lambda _r: bar.update(1)) if bar else None)
-    finally:
-        if bar is not None:
-            bar.close()
+    ex = ExecutorConfig(jobs=config.jobs or available_cores(), scheduler=config.scheduler)
+    new = execute([tasks[i] for i in todo], ex, progress=f"compare {scene.name}" if config.progress else None)
     done.update(zip(todo, new, strict=True))
     # rows grouped by controller, in trial order
     order = sorted(range(len(tasks)), key=lambda i: (config.controllers.index(tasks[i].controller), tasks[i].index))

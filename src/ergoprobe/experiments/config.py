@@ -5,12 +5,12 @@ configuration. Depends on :mod:`ergoprobe.config`.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ergoprobe.config import RunConfig
 from ergoprobe.errors import ConfigError
+from ergoprobe.executor import ExecutorConfig, available_cores, check_scheduler
 
 #: Paper's run length (Fig. 1, Fig. diffShapes, Fig. mult_obj) and seeds per sweep.
 FULL_DURATION = 30.0
@@ -18,14 +18,6 @@ FULL_SEEDS = 10
 #: ``--quick``: short runs, few seeds (numbers not comparable with the paper's).
 QUICK_DURATION = 10.0
 QUICK_SEEDS = 3
-
-
-def available_cores() -> int:
-    """CPU cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
 
 
 @dataclass(frozen=True)
@@ -45,6 +37,9 @@ class ExperimentConfig:
         Overrides the number of seeds of every sweep.
     jobs
         Worker processes for the runs; ``None`` uses every core.
+    scheduler
+        Dask scheduler for the runs (``tcp://HOST:PORT`` or ``local:N``) instead of local
+        processes; see :class:`ergoprobe.executor.ExecutorConfig`.
     base
         Run configuration every run starts from (the experiments change the duration,
         snapshot period, noise and start).
@@ -59,6 +54,7 @@ class ExperimentConfig:
     duration: float | None = None
     seeds: int | None = None
     jobs: int | None = None
+    scheduler: str | None = None
     base: RunConfig = field(default_factory=RunConfig)
     command: str = ""
     verbose: bool = True
@@ -71,6 +67,8 @@ class ExperimentConfig:
             raise ConfigError(f"must be a whole number >= 1, got {self.seeds}", key="seeds")
         if self.jobs is not None and (isinstance(self.jobs, bool) or int(self.jobs) != self.jobs or self.jobs < 1):
             raise ConfigError(f"must be a whole number >= 1, got {self.jobs}", key="jobs")
+        if self.scheduler is not None:
+            check_scheduler(self.scheduler)
 
     @property
     def run_duration(self) -> float:
@@ -90,6 +88,11 @@ class ExperimentConfig:
     def n_jobs(self) -> int:
         """Worker processes."""
         return int(self.jobs) if self.jobs is not None else available_cores()
+
+    @property
+    def executor(self) -> ExecutorConfig:
+        """Where the runs are simulated."""
+        return ExecutorConfig(jobs=self.n_jobs, scheduler=self.scheduler)
 
     @property
     def mode(self) -> str:

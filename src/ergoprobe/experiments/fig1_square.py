@@ -54,7 +54,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     from ergoprobe.plot.summary import plot_summary
 
     fig_spec, sweep_specs = figure_run(config, "square"), sweep(config, "square")
-    execute([fig_spec, *sweep_specs], config.runs_dir, config.n_jobs, config.verbose)
+    execute([fig_spec, *sweep_specs], config.runs_dir, config.executor, config.verbose)
     res = load_result(fig_spec, config.runs_dir)
     path = config.out / "fig1_square.png"
     plot_summary(res, path)

@@ -53,6 +53,7 @@ def compare_config(config: ExperimentConfig) -> CompareConfig:
         controllers=CONTROLLERS,
         seed=0,
         jobs=config.n_jobs,
+        scheduler=config.scheduler,
         out=config.runs_dir / f"compare-{SCENE}-{duration:g}s",
         run=config.base,
         progress=config.verbose,

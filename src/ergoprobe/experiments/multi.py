@@ -48,7 +48,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     from ergoprobe.plot.shapes import plot_multi
 
     fig_spec, sweep_specs = figure_run(config, "multi"), sweep(config, "multi")
-    execute([fig_spec, *sweep_specs], config.runs_dir, config.n_jobs, config.verbose)
+    execute([fig_spec, *sweep_specs], config.runs_dir, config.executor, config.verbose)
     res = load_result(fig_spec, config.runs_dir)
     path = config.out / "fig_multi.png"
     plot_multi(res, path)

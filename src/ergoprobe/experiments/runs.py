@@ -1,5 +1,6 @@
-"""The runs behind the experiments: what defines one (:class:`RunSpec`), seeded random
-starts, and a resumable, parallel executor that saves each run under ``runs/<name>-<seed>/``.
+"""The runs behind the experiments: what defines one (:class:`RunSpec`), and :func:`execute`,
+which simulates the unfinished ones on :mod:`ergoprobe.executor` and saves each under
+``runs/<name>-<seed>/``.
 
 A run folder is finished when its ``spec.json`` (written last, atomically) equals the spec
 asked for; a finished run is loaded instead of simulated again, so an interrupted
@@ -9,11 +10,9 @@ asked for; a finished run is loaded instead of simulated again, so an interrupte
 from __future__ import annotations
 
 import json
-import multiprocessing
 import sys
 import time
 from collections.abc import Iterable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ import numpy as np
 
 from ergoprobe import __version__
 from ergoprobe.config import RunConfig, config_from_dict
+from ergoprobe.executor import ExecutorConfig, run_tasks, write_line
 from ergoprobe.record import RunResult, atomic_write_json
 from ergoprobe.world.scene import Scene, scene_from_dict
 
@@ -86,22 +86,24 @@ def is_finished(spec: RunSpec, runs_dir: Path) -> bool:
         return False
 
 
-def _simulate_one(ident: dict[str, Any], run_dir: str) -> dict[str, Any]:
-    """Worker: simulate one run, save it, write ``spec.json`` last; return its metrics.
+def _simulate_one(ident: dict[str, Any]) -> RunResult:
+    """Worker: simulate one run from its identity (the caller saves it).
 
     Linear algebra runs on one thread whatever ``--jobs`` is: the summation order of a
     threaded BLAS can change the last bits of a result, and the closed loop amplifies them,
-    so one thread makes a run the same in a pool and in this process.
+    so one thread makes a run the same in a pool, on a Dask worker and in this process.
     """
     from ergoprobe.sim import simulate
 
     scene = scene_from_dict(ident["scene"], source="run spec")
     config = config_from_dict(ident["run"], source="run spec")
-    result = simulate(scene, config, seed=ident["seed"])  # on config.threads BLAS threads
-    out = Path(run_dir)
-    result.save(out)
-    atomic_write_json(out / "spec.json", ident)
-    return result.metrics
+    return simulate(scene, config, seed=ident["seed"])  # on config.threads BLAS threads
+
+
+def save_run(result: RunResult, ident: dict[str, Any], run_dir: Path) -> None:
+    """Write the run's files, ``spec.json`` (the completion marker) last."""
+    result.save(run_dir)
+    atomic_write_json(run_dir / "spec.json", ident)
 
 
 def unique_specs(specs: Iterable[RunSpec]) -> list[RunSpec]:
@@ -116,8 +118,10 @@ def unique_specs(specs: Iterable[RunSpec]) -> list[RunSpec]:
     return list(seen.values())
 
 
-def execute(specs: Sequence[RunSpec], runs_dir: Path, jobs: int = 1, verbose: bool = True) -> dict[str, int]:
-    """Simulate the runs that are not finished yet, ``jobs`` at a time.
+def execute(
+    specs: Sequence[RunSpec], runs_dir: Path, jobs: int | ExecutorConfig = 1, verbose: bool = True
+) -> dict[str, int]:
+    """Simulate the runs that are not finished yet, on local processes or a Dask cluster.
 
     Parameters
     ----------
@@ -126,49 +130,37 @@ def execute(specs: Sequence[RunSpec], runs_dir: Path, jobs: int = 1, verbose: bo
     runs_dir
         Folder of the run folders.
     jobs
-        Worker processes; 1 runs in this process.
+        Worker processes (1 runs in this process), or where to run (:class:`ExecutorConfig`).
     verbose
-        Print one line per finished run to stderr.
+        A progress bar and one line per finished run on stderr.
 
     Returns
     -------
     dict
         ``{"reused": n, "simulated": m}``.
     """
+    ex = jobs if isinstance(jobs, ExecutorConfig) else ExecutorConfig(jobs=max(1, int(jobs)))
     todo = [s for s in unique_specs(specs) if not is_finished(s, runs_dir)]
     n_all = len(unique_specs(specs))
     reused = n_all - len(todo)
     if verbose and todo:
         print(f"runs: {n_all} wanted, {reused} already finished, {len(todo)} to simulate", file=sys.stderr)
     t0 = time.perf_counter()
+    idents = [s.identity() for s in todo]
+    n_done = 0
 
-    def report(i: int, spec: RunSpec, m: dict[str, Any]) -> None:
+    def done(i: int, result: RunResult) -> None:
+        nonlocal n_done
+        save_run(result, idents[i], runs_dir / todo[i].key)
+        n_done += 1
         if verbose:
-            print(
-                f"  [{i}/{len(todo)}] {spec.key}: IoU {m['iou']:.3f}, area error {100 * m['area_error']:.1f} %, "
-                f"{m['wall_time_s']:.1f} s  (elapsed {time.perf_counter() - t0:.0f} s)",
-                file=sys.stderr,
+            m = result.metrics
+            write_line(
+                f"  [{n_done}/{len(todo)}] {todo[i].key}: IoU {m['iou']:.3f}, area error {100 * m['area_error']:.1f} %, "
+                f"{m['wall_time_s']:.1f} s  (elapsed {time.perf_counter() - t0:.0f} s)"
             )
 
-    if jobs <= 1 or len(todo) <= 1:
-        for i, s in enumerate(todo, 1):
-            report(i, s, _simulate_one(s.identity(), str(runs_dir / s.key)))
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx) as ex:
-            pending = {ex.submit(_simulate_one, s.identity(), str(runs_dir / s.key)): s for s in todo}
-            done_n = 0
-            try:
-                while pending:
-                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                    for f in done:
-                        s = pending.pop(f)
-                        done_n += 1
-                        report(done_n, s, f.result())
-            except BaseException:
-                for f in pending:
-                    f.cancel()
-                raise
+    run_tasks(_simulate_one, idents, ex, done, desc="runs", progress=verbose)
     return {"reused": reused, "simulated": len(todo)}
 
 

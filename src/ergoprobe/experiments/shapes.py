@@ -35,7 +35,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     """Simulate (or reuse) the runs, draw ``fig_shapes.png``, return numbers, files and claims."""
     from ergoprobe.plot.shapes import plot_shapes
 
-    execute(plan(config), config.runs_dir, config.n_jobs, config.verbose)
+    execute(plan(config), config.runs_dir, config.executor, config.verbose)
     figs = [load_result(figure_run(config, s), config.runs_dir) for s in FIGURE_SCENES]
     path = config.out / "fig_shapes.png"
     labels = [

@@ -31,7 +31,7 @@ def figure_run(config: ExperimentConfig, scene: str, seed: int = 0) -> RunSpec:
 def figure_result(config: ExperimentConfig, scene: str) -> RunResult:
     """Simulate (or reuse) the figure run of ``scene`` and load it."""
     spec = figure_run(config, scene)
-    execute([spec], config.runs_dir, config.n_jobs, config.verbose)
+    execute([spec], config.runs_dir, config.executor, config.verbose)
     return load_result(spec, config.runs_dir)
 
 
