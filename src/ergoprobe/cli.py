@@ -61,6 +61,12 @@ def _positive_int(text: str) -> int:
     return v
 
 
+SCHEDULER_HELP = (
+    "Dask scheduler tcp://HOST:PORT, or local:N for a local Dask cluster of N workers "
+    "(default: $ERGOPROBE_SCHEDULER, else local processes; needs the extra 'cluster')"
+)
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, status 2
         self.exit(2, f"{self.prog}: error: {message}\n")
@@ -94,6 +100,12 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--duration", type=_positive_float, default=80.0, help="simulated seconds per trial (default 80)")
     c.add_argument("--controllers", default="esac,geer", help="comma-separated controllers (default esac,geer)")
     c.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: all cores)")
+    c.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help=SCHEDULER_HELP,
+    )
     c.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the initial conditions (default 0)")
     c.add_argument("--out", type=Path, default=None, help="result directory (default runs/compare-<scene>)")
     c.add_argument("--config", type=Path, default=None, help="run configuration file for every trial")
@@ -113,10 +125,31 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--quick", action="store_true", help="short runs, few seeds (minutes, not comparable)")
     rp.add_argument("--out", type=Path, default=Path("reproduce-out"), help="output folder (default reproduce-out)")
     rp.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: every core)")
+    rp.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help=SCHEDULER_HELP,
+    )
     rp.add_argument("--duration", type=_positive_float, default=None, help="override the length of every run, s")
     rp.add_argument("--seeds", type=_positive_int, default=None, help="override the seeds per sweep")
     rp.add_argument("--list", action="store_true", help="list the experiments and exit")
     rp.add_argument("--quiet", action="store_true", help="no progress lines")
+
+    sw = sub.add_parser("sweep", help="run a parameter sweep from a YAML spec (local processes or a Dask cluster)")
+    sw.add_argument("spec", type=Path, metavar="SPEC", help="sweep spec (.yaml), or a sweep directory with --plot")
+    sw.add_argument("--out", type=Path, default=None, help="result directory (default runs/sweep-<spec name>)")
+    sw.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help=SCHEDULER_HELP,
+    )
+    sw.add_argument("--jobs", type=_positive_int, default=None, help="local worker processes (default: all cores)")
+    sw.add_argument("--keep-arrays", action="store_true", help="also save each run's result.npz")
+    sw.add_argument("--retry-failed", action="store_true", help="run again the runs that raised before")
+    sw.add_argument("--plot", action="store_true", help="with a sweep directory: only redraw its sweep.png")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
 
     b = sub.add_parser("bench", help="time the eSAC step, the estimator update and whole runs against references")
     b.add_argument("--quick", action="store_true", help="fewer repetitions, no reference run, no simulated hour")
@@ -330,6 +363,7 @@ def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str]) -> int:
         duration=args.duration,
         seeds=args.seeds,
         jobs=args.jobs,
+        scheduler=_scheduler_arg(args.scheduler),
         command=command,
         verbose=not args.quiet,
     )
@@ -383,6 +417,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             controllers=names,
             seed=args.seed,
             jobs=args.jobs,
+            scheduler=_scheduler_arg(args.scheduler),
             out=args.out or Path("runs") / f"compare-{Path(args.scene).stem}",
             run=_with_sensing(load_config(args.config) if args.config else RunConfig(), args.sensing),
             progress=not args.quiet,
@@ -396,6 +431,52 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     print(f"{res.n_run} trials run, {len(res.rows) - res.n_run} already done -> {res.out}")
     for name in ("trials.csv", "summary.json") + ((res.figure.name,) if res.figure else ()):
         print(f"  wrote {res.out / name}")
+    return 0
+
+
+def _scheduler_arg(text: str | None) -> str | None:
+    """``--scheduler``, checked (one line naming the option when it is neither an address nor local:N)."""
+    from ergoprobe.executor import check_scheduler
+
+    if text is None:
+        return None
+    try:
+        return check_scheduler(text)
+    except ConfigError as exc:
+        raise ConfigError(exc.message, source="argument", key="--scheduler") from None
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from ergoprobe.executor import ExecutorConfig
+    from ergoprobe.sweep import RESULTS, load_spec, run_sweep
+
+    if args.spec.is_dir():
+        if not args.plot:
+            raise ConfigError("is a directory: give --plot to redraw its figure, or a spec file", source=str(args.spec))
+        from ergoprobe.plot.sweep import plot_sweep
+
+        print(f"wrote {plot_sweep(args.spec)}")
+        return 0
+    if args.plot:
+        raise ConfigError("--plot redraws a sweep directory; give the directory, not the spec", source="argument")
+    spec = load_spec(args.spec)
+    ex = ExecutorConfig(jobs=args.jobs, scheduler=_scheduler_arg(args.scheduler))
+    ex.resolved()  # a bad ERGOPROBE_SCHEDULER fails before anything runs
+    out = args.out or Path("runs") / f"sweep-{args.spec.stem}"
+    res = run_sweep(
+        spec, out, ex, keep_arrays=args.keep_arrays, progress=not args.quiet, retry_failed=args.retry_failed
+    )
+    n = len(res.rows)
+    print(
+        f"{n} runs on {ex.describe()}: {res.n_run} run now, {n - res.n_run} already done, "
+        f"{res.n_failed} failed -> {res.out}"
+    )
+    for r in res.rows:
+        if r["status"] != "ok":
+            print(f"  {r['status']} {r['run_id']}: {r['error']}")
+    for f in (res.out / RESULTS, res.figure):
+        if f is not None:
+            print(f"  wrote {f}")
     return 0
 
 
@@ -457,6 +538,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_reproduce(args, list(sys.argv[1:] if argv is None else argv))
         if args.command == "compare":
             return _cmd_compare(args)
+        if args.command == "sweep":
+            return _cmd_sweep(args)
         if args.command == "estimate":
             return _cmd_estimate(args)
         if args.command == "plot":

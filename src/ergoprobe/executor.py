@@ -220,7 +220,9 @@ def _run_pool(fn: Callable, items: Sequence, jobs: int, done: Callable, failed: 
     todo = dict(enumerate(items))
     breaks = 0
     while todo:
-        pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=get_context("spawn"), initializer=_init_worker)
+        pool = ProcessPoolExecutor(
+            max_workers=min(jobs, len(todo)), mp_context=get_context("spawn"), initializer=_init_worker
+        )
         futures: dict[Future, int] = {pool.submit(fn, item): i for i, item in todo.items()}
         n_before = len(todo)
         try:
@@ -316,7 +318,9 @@ def _run_dask(fn: Callable, items: Sequence, scheduler: str, done: Callable, fai
     token = uuid.uuid4().hex[:8]
     futures = []
     try:
-        futures = [client.submit(_call, fn, item, key=f"ergoprobe-{token}-{i}", pure=False) for i, item in enumerate(items)]
+        futures = [
+            client.submit(_call, fn, item, key=f"ergoprobe-{token}-{i}", pure=False) for i, item in enumerate(items)
+        ]
         index = {f.key: i for i, f in enumerate(futures)}
         for f in distributed.as_completed(futures):
             i = index[f.key]

@@ -5,8 +5,8 @@ run seed; the same starts (and run seeds) for every controller. Each finished (c
 written atomically to ``DIR/trials/<controller>/trial-NNN.json`` (with its figure data in a
 ``.npz`` beside it) and skipped when the comparison runs again on the same ``DIR``; then
 ``trials.csv``, ``summary.json`` and ``fig_geer_vs_esac.png`` are written from all finished
-trials. Trials run on :mod:`ergoprobe.executor` (local processes or a Dask cluster). Depends on :mod:`ergoprobe.sim`; the figure on
-:mod:`ergoprobe.plot.compare`.
+trials. Trials run on :mod:`ergoprobe.executor` (local processes or a Dask cluster).
+Depends on :mod:`ergoprobe.sim`; the figure on :mod:`ergoprobe.plot.compare`.
 """
 
 from __future__ import annotations

@@ -156,8 +156,9 @@ def execute(
         if verbose:
             m = result.metrics
             write_line(
-                f"  [{n_done}/{len(todo)}] {todo[i].key}: IoU {m['iou']:.3f}, area error {100 * m['area_error']:.1f} %, "
-                f"{m['wall_time_s']:.1f} s  (elapsed {time.perf_counter() - t0:.0f} s)"
+                f"  [{n_done}/{len(todo)}] {todo[i].key}: IoU {m['iou']:.3f}, "
+                f"area error {100 * m['area_error']:.1f} %, {m['wall_time_s']:.1f} s  "
+                f"(elapsed {time.perf_counter() - t0:.0f} s)"
             )
 
     run_tasks(_simulate_one, idents, ex, done, desc="runs", progress=verbose)
