@@ -322,7 +322,7 @@ def _run_dask(fn: Callable, items: Sequence, scheduler: str, done: Callable, fai
             client.submit(_call, fn, item, key=f"ergoprobe-{token}-{i}", pure=False) for i, item in enumerate(items)
         ]
         index = {f.key: i for i, f in enumerate(futures)}
-        for f in distributed.as_completed(futures):
+        for f in distributed.as_completed(futures, loop=client.loop):
             i = index[f.key]
             if f.status == "error":
                 failed(i, f.exception())

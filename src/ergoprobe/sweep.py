@@ -498,8 +498,9 @@ def check_dir(out: Path, spec: SweepSpec) -> None:
         raise ConfigError("is damaged; use another --out or remove it", source=str(path)) from None
     if old != json.loads(json.dumps(spec.frame())):
         diff = [k for k in spec.frame() if json.loads(json.dumps(spec.frame()[k])) != old.get(k)]
+        verb = "differs" if len(diff) == 1 else "differ"
         raise ConfigError(
-            f"holds a sweep of a different spec ({', '.join(diff)} differ; only scenes, seeds, grid values and "
+            f"holds a sweep of a different spec ({', '.join(diff)} {verb}; only scenes, seeds, grid values and "
             "samples may grow); use another --out or remove the directory",
             source=str(path),
         )

@@ -90,14 +90,15 @@ def plot_sweep(out: str | Path, path: str | Path | None = None) -> Path:
             known = ", ".join(c for c in rows[0] if c not in ("run_id", "scene", "seed", "status", "error", *params))
             raise ConfigError(f"unknown metric {m!r}; results.csv has: {known}", source=str(spec_path), key="metrics")
     nm, npar = len(spec["metrics"]), len(params)
-    fig, axes = plt.subplots(nm, npar, figsize=(4.2 * npar, 3.0 * nm), squeeze=False, constrained_layout=True)
+    size = (max(5.0, 4.2 * npar), 3.0 * nm + 0.4)
+    fig, axes = plt.subplots(nm, npar, figsize=size, squeeze=False, constrained_layout=True)
     for i, metric in enumerate(spec["metrics"]):
         for j, param in enumerate(params):
             _panel(axes[i][j], rows, spec["scenes"], param, metric, bool(random.get(param, {}).get("log")))
     over = "seeds" + (" and the other swept settings" if npar > 1 else "")
     n_fail = len(read_results(out)) - len(rows)
     fig.suptitle(
-        f"{len(rows)} runs{f' ({n_fail} failed, not drawn)' if n_fail else ''}: median over {over}, range shaded",
+        f"{len(rows)} runs{f' ({n_fail} failed, not drawn)' if n_fail else ''}\nmedian over {over}, range shaded",
         fontsize=10,
     )
     axes[0][0].legend(fontsize=8)
