@@ -459,9 +459,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         return 0
     if args.plot:
         raise ConfigError("--plot redraws a sweep directory; give the directory, not the spec", source="argument")
-    spec = load_spec(args.spec)
     ex = ExecutorConfig(jobs=args.jobs, scheduler=_scheduler_arg(args.scheduler))
     ex.resolved()  # a bad ERGOPROBE_SCHEDULER fails before anything runs
+    spec = load_spec(args.spec)
     out = args.out or Path("runs") / f"sweep-{args.spec.stem}"
     res = run_sweep(
         spec, out, ex, keep_arrays=args.keep_arrays, progress=not args.quiet, retry_failed=args.retry_failed
