@@ -172,6 +172,12 @@ def _alive(pids: list[int]) -> list[int]:
     return [p for p in pids if psutil.pid_exists(p) and psutil.Process(p).status() != psutil.STATUS_ZOMBIE]
 
 
+def _cmdline(pid: int) -> str:
+    import psutil
+
+    return " ".join(psutil.Process(pid).cmdline())
+
+
 def _cli(args: list[str], env: dict | None = None) -> subprocess.Popen:
     e = {**os.environ, "PYTHONPATH": SRC, **(env or {})}
     return subprocess.Popen(
@@ -197,7 +203,10 @@ def test_ctrl_c_stops_the_workers_and_a_rerun_resumes(tmp_path):
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err.decode()
-    assert workers and not _alive(workers)
+    t0 = time.monotonic()
+    while _alive(workers) and time.monotonic() - t0 < 10:  # the resource tracker exits on its own
+        time.sleep(0.1)
+    assert workers and not _alive(workers), [_cmdline(p) for p in _alive(workers)]
     done = read_results(out)
     assert 1 <= len(done) < 18 and len({r["run_id"] for r in done}) == len(done)
     res = run_sweep(load_spec(p), out, ExecutorConfig(jobs=2), progress=False, figure=False)
@@ -278,8 +287,39 @@ def test_dask_cluster_with_a_worker_killed_mid_sweep_gives_the_local_rows(tmp_pa
             time.sleep(0.01)
         stdout, err = proc.communicate(timeout=180)
         assert proc.returncode == 0, err.decode()
+        _reproduce_and_compare_on(cluster.scheduler_address, tmp_path)
     assert killed, "no worker was running a task"
     assert "12 runs on the Dask cluster at tcp://127.0.0.1" in stdout.decode()
     rows = read_results(out)
     assert len(rows) == 12 and len({r["run_id"] for r in rows}) == 12
     assert _metric_rows(out) == _metric_rows(local)
+
+
+def test_without_dask_the_scheduler_is_a_one_line_install_hint(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    with pytest.raises(ConfigError, match=r"pip install 'ergoprobe\[cluster\]'"):
+        run_tasks(int, ["1"], ExecutorConfig(scheduler="local:1"), lambda i, r: None, progress=False)
+
+
+def test_the_documented_study_spec_loads():
+    spec = load_spec(Path(__file__).resolve().parents[1] / "docs" / "studies" / "T_sigma.yaml")
+    assert spec.params == ("esac.T", "svm.sigma") and len(plan(spec)) == 3 * 9 * 3
+
+
+def _reproduce_and_compare_on(address: str, tmp_path: Path) -> None:
+    """``reproduce``'s runs and ``compare``'s trials on the cluster equal those of local processes."""
+    import ergoprobe as ep
+    from ergoprobe.experiments.compare import CompareConfig
+    from ergoprobe.experiments.compare import run as run_compare
+    from ergoprobe.experiments.runs import RunSpec, execute
+    from ergoprobe.record import RunResult
+
+    spec = RunSpec("circle-rs", random_start(ep.load_scene("circle"), 1), ep.RunConfig(duration=0.5), 1)
+    assert execute([spec], tmp_path / "rd", ExecutorConfig(scheduler=address), verbose=False)["simulated"] == 1
+    execute([spec], tmp_path / "rl", 1, verbose=False)
+    a, b = (RunResult.load(tmp_path / d / spec.key) for d in ("rd", "rl"))
+    np.testing.assert_array_equal(a.arrays["x"], b.arrays["x"])
+    base = {"scene": "multi", "trials": 1, "duration": 0.5, "controllers": ("esac", "random"), "progress": False}
+    run_compare(CompareConfig(**base, scheduler=address, out=tmp_path / "cd"), figure=False)
+    run_compare(CompareConfig(**base, jobs=1, out=tmp_path / "cl"), figure=False)
+    assert (tmp_path / "cd" / "trials.csv").read_text() == (tmp_path / "cl" / "trials.csv").read_text()

@@ -1,0 +1,102 @@
+"""Throughput of ``ergoprobe sweep`` on local processes and on Dask workers, in one run.
+
+A 40-run sweep of 5 s runs (2 scenes x 5 values of ``esac.T`` x 4 seeds) runs with
+``--jobs 2`` (two local worker processes) and on a Dask cluster of two one-thread worker
+processes on this machine, each into a fresh directory; runs per minute are counted from the
+start of the sweep to its last row. The Dask cluster is started before its timed sweep, as a
+running cluster would be (its start is reported apart), and ``local:2``, which starts and
+stops its own cluster inside the sweep, is timed too. With ``--repeats R`` the modes
+alternate R times; the table gives the median. Writes a table and JSON.
+
+    python benchmarks/sweep.py                       # about 3 minutes on an idle 2-core machine
+    python benchmarks/sweep.py --repeats 2 --json sweep_bench.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from ergoprobe.executor import ExecutorConfig
+from ergoprobe.record import atomic_write_json
+from ergoprobe.sweep import SweepSpec, is_timing, read_results, run_sweep, spec_from_dict
+
+SPEC = {"scenes": ["circle", "square"], "seeds": 4, "duration": 5.0, "grid": {"esac.T": [0.1, 0.15, 0.2, 0.3, 0.4]}}
+
+
+def timed(spec: SweepSpec, out: Path, ex: ExecutorConfig) -> float:
+    """Wall seconds of one sweep into ``out`` (no figure)."""
+    t0 = time.perf_counter()
+    res = run_sweep(spec, out, ex, progress=False, figure=False)
+    wall = time.perf_counter() - t0
+    if res.n_run != len(res.rows) or res.n_failed:
+        raise RuntimeError(f"{out}: {res.n_run} of {len(res.rows)} runs simulated, {res.n_failed} failed")
+    return wall
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--json", type=Path, default=Path("sweep_bench.json"))
+    a = ap.parse_args(argv)
+    import distributed
+
+    spec = spec_from_dict(SPEC, source="benchmarks/sweep.py")
+    n = len(SPEC["scenes"]) * SPEC["seeds"] * len(SPEC["grid"]["esac.T"])
+    walls: dict[str, list[float]] = {"local": [], "dask": [], "dask_local_n": []}
+    t_start = time.perf_counter()
+    cluster = distributed.LocalCluster(
+        n_workers=a.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=None, silence_logs=logging.ERROR,
+    )  # fmt: skip
+    cluster_start_s = time.perf_counter() - t_start
+    with tempfile.TemporaryDirectory() as tmp, cluster:
+        for r in range(a.repeats):
+            modes = {
+                "local": ExecutorConfig(jobs=a.workers),
+                "dask": ExecutorConfig(scheduler=cluster.scheduler_address),
+                "dask_local_n": ExecutorConfig(scheduler=f"local:{a.workers}"),
+            }
+            for name, ex in modes.items():
+                walls[name].append(timed(spec, Path(tmp) / f"{name}-{r}", ex))
+                print(f"  {name} #{r}: {walls[name][-1]:.1f} s", file=sys.stderr)
+        same = all(
+            [{k: v for k, v in row.items() if not is_timing(k)} for row in read_results(Path(tmp) / f"{m}-0")]
+            == [{k: v for k, v in row.items() if not is_timing(k)} for row in read_results(Path(tmp) / "local-0")]
+            for m in ("dask", "dask_local_n")
+        )
+    med = {k: statistics.median(v) for k, v in walls.items()}
+    rpm = {k: 60.0 * n / v for k, v in med.items()}
+    overhead = {k: 1.0 - rpm[k] / rpm["local"] for k in ("dask", "dask_local_n")}
+    res = {
+        "runs": n,
+        "run_duration_s": SPEC["duration"],
+        "workers": a.workers,
+        "repeats": a.repeats,
+        "wall_s": walls,
+        "runs_per_minute": rpm,
+        "dask_overhead": overhead,
+        "dask_cluster_start_s": cluster_start_s,
+        "rows_equal": same,
+        "command": "python benchmarks/sweep.py" + (f" --repeats {a.repeats}" if a.repeats != 1 else ""),
+    }
+    atomic_write_json(a.json, res)
+    print(f"| executor ({a.workers} workers) | median wall, s | runs / minute | overhead vs local |")
+    print("|---|---:|---:|---:|")
+    labels = {"local": "local processes (--jobs)", "dask": "Dask, running cluster", "dask_local_n": "Dask local:N"}
+    for k, label in labels.items():
+        ov = "-" if k == "local" else f"{100 * overhead[k]:+.1f} %"
+        print(f"| {label} | {med[k]:.1f} | {rpm[k]:.1f} | {ov} |")
+    print(f"\n{n} runs of {SPEC['duration']:g} s; Dask cluster start {cluster_start_s:.1f} s; rows equal: {same}")
+    print(f"wrote {a.json}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
