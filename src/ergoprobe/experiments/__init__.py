@@ -73,10 +73,10 @@ def available(modules: dict[str, ModuleType], named: bool) -> dict[str, ModuleTy
 def run_all(names: Sequence[str] | None, config: ExperimentConfig) -> dict[str, dict[str, Any]]:
     """Run experiments (all when ``names`` is empty) and write ``report.md``.
 
-    The runs of all the experiments are simulated first, in one pool of ``config.n_jobs``
-    processes; finished runs in ``config.out/runs`` are reused. Each experiment's result is
-    saved to ``config.out/results/<name>.json``; the report covers every experiment whose
-    result is there.
+    The runs of all the experiments are simulated first, on one executor (``config.n_jobs``
+    processes, or ``config.scheduler``'s Dask cluster); finished runs in ``config.out/runs``
+    are reused. Each experiment's result is saved to ``config.out/results/<name>.json``; the
+    report covers every experiment whose result is there.
 
     Returns
     -------
@@ -121,6 +121,7 @@ def run_all(names: Sequence[str] | None, config: ExperimentConfig) -> dict[str, 
         "jobs": config.n_jobs,
         "wall_s": time.perf_counter() - t0,
         "runs": stats,
+        **({"scheduler": sched} if (sched := config.executor.resolved().scheduler) else {}),
         "sim_wall_s": sum(load_metrics(s, config.runs_dir)["wall_time_s"] for s in unique_specs(specs)),
     }
     write_report(config.out, load_results(config.results_dir, EXPERIMENTS), header)

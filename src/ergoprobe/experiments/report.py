@@ -67,6 +67,13 @@ def claims_table(results: Iterable[Mapping[str, Any]]) -> tuple[str, int, int]:
     return "\n".join(rows), n_hold, n
 
 
+def _where(header: dict[str, Any]) -> str:
+    """Where the runs went: ``N worker processes`` or the Dask scheduler."""
+    if header.get("scheduler"):
+        return f"runs on the Dask scheduler {header['scheduler']}"
+    return f"{header['jobs']} worker processes"
+
+
 def write_report(out: Path, results: list[Mapping[str, Any]], header: Mapping[str, Any]) -> Path:
     """Write ``out/report.md``.
 
@@ -88,7 +95,7 @@ def write_report(out: Path, results: list[Mapping[str, Any]], header: Mapping[st
         f"- ergoprobe {header['version']}",
         f"- command: `{header['command']}`",
         f"- mode: {header['mode']} ({header['run_duration']:g} s runs, {header['n_seeds']} seeds per sweep), "
-        f"{header['jobs']} worker processes, wall time {header['wall_s']:.0f} s",
+        f"{_where(header)}, wall time {header['wall_s']:.0f} s",
     ]
     if "runs" in header:
         r = header["runs"]
