@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ergoprobe.executor import ExecutorConfig
+from ergoprobe.executor import NO_HTTP_PORT, ExecutorConfig
 from ergoprobe.record import atomic_write_json
 from ergoprobe.sweep import SweepSpec, is_timing, read_results, run_sweep, spec_from_dict
 
@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     t_start = time.perf_counter()
     cluster = distributed.LocalCluster(
         n_workers=a.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None, silence_logs=logging.ERROR,
+        dashboard_address=None, scheduler_kwargs=NO_HTTP_PORT, silence_logs=logging.ERROR,
     )  # fmt: skip
     cluster_start_s = time.perf_counter() - t_start
     with tempfile.TemporaryDirectory() as tmp, cluster:
@@ -66,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
             for name, ex in modes.items():
                 walls[name].append(timed(spec, Path(tmp) / f"{name}-{r}", ex))
                 print(f"  {name} #{r}: {walls[name][-1]:.1f} s", file=sys.stderr)
+                atomic_write_json(a.json, {"partial": True, "wall_s": walls, "dask_cluster_start_s": cluster_start_s})
         same = all(
             [{k: v for k, v in row.items() if not is_timing(k)} for row in read_results(Path(tmp) / f"{m}-0")]
             == [{k: v for k, v in row.items() if not is_timing(k)} for row in read_results(Path(tmp) / "local-0")]

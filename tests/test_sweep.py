@@ -16,7 +16,7 @@ import pytest
 
 from ergoprobe.cli import main
 from ergoprobe.errors import ConfigError
-from ergoprobe.executor import ENV_SCHEDULER, ExecutorConfig, run_tasks
+from ergoprobe.executor import ENV_SCHEDULER, NO_HTTP_PORT, ExecutorConfig, run_tasks
 from ergoprobe.sweep import (
     is_timing,
     load_spec,
@@ -268,7 +268,7 @@ def test_dask_cluster_with_a_worker_killed_mid_sweep_gives_the_local_rows(tmp_pa
     with (
         distributed.LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-            dashboard_address=None, silence_logs=logging.CRITICAL,
+            dashboard_address=None, scheduler_kwargs=NO_HTTP_PORT, silence_logs=logging.CRITICAL,
         ) as cluster,
         distributed.Client(cluster) as client,
     ):  # fmt: skip

@@ -32,6 +32,8 @@ ENV_SCHEDULER = "ERGOPROBE_SCHEDULER"
 #: Times in a row the local pool may lose a worker without a task finishing before giving up.
 MAX_POOL_BREAKS = 3
 INSTALL_HINT = "pip install 'ergoprobe[cluster]'"
+#: A LocalCluster's scheduler serves HTTP even without its dashboard: on a free port, not 8787.
+NO_HTTP_PORT = {"dashboard_address": ":0"}
 
 
 def available_cores() -> int:
@@ -306,7 +308,7 @@ def _run_dask(fn: Callable, items: Sequence, scheduler: str, done: Callable, fai
         n = int(scheduler.split(":", 1)[1])
         cluster = distributed.LocalCluster(
             n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-            dashboard_address=None, silence_logs=logging.ERROR,
+            dashboard_address=None, scheduler_kwargs=NO_HTTP_PORT, silence_logs=logging.ERROR,
         )  # fmt: skip
         address = cluster
     try:
