@@ -303,7 +303,7 @@ def test_without_dask_the_scheduler_is_a_one_line_install_hint(monkeypatch, caps
 
 def test_the_documented_study_spec_loads():
     spec = load_spec(Path(__file__).resolve().parents[1] / "docs" / "studies" / "T_sigma.yaml")
-    assert spec.params == ("esac.T", "svm.sigma") and len(plan(spec)) == 3 * 9 * 3
+    assert spec.params == ("esac.T", "svm.sigma") and len(plan(spec)) == 3 * 9 * 2
 
 
 def _reproduce_and_compare_on(address: str, tmp_path: Path) -> None:
