@@ -50,12 +50,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", type=Path, default=Path("sweep_bench.json"))
+    ap.add_argument("--modes", default="local,dask,dask_local_n", help="comma-separated subset of the three modes")
     a = ap.parse_args(argv)
+    if "local" not in a.modes.split(","):
+        ap.error("--modes must include local (the reference)")
     import distributed
 
     spec = spec_from_dict(SPEC, source="benchmarks/sweep.py")
     n = len(SPEC["scenes"]) * SPEC["seeds"] * len(SPEC["grid"]["esac.T"])
-    walls: dict[str, list[float]] = {"local": [], "dask": [], "dask_local_n": []}
+    walls: dict[str, list[float]] = {k: [] for k in ("local", "dask", "dask_local_n") if k in a.modes.split(",")}
     loops: dict[str, list[float]] = {k: [] for k in walls}
     t_start = time.perf_counter()
     cluster = distributed.LocalCluster(
@@ -70,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
                 "dask": ExecutorConfig(scheduler=cluster.scheduler_address),
                 "dask_local_n": ExecutorConfig(scheduler=f"local:{a.workers}"),
             }
-            for name, ex in modes.items():
+            for name, ex in [(k, v) for k, v in modes.items() if k in a.modes.split(",")]:
                 wall, loop = timed(spec, Path(tmp) / f"{name}-{r}", ex)
                 walls[name].append(wall)
                 loops[name].append(loop)
@@ -80,13 +83,14 @@ def main(argv: list[str] | None = None) -> int:
         same = all(
             [{k: v for k, v in row.items() if not is_timing(k)} for row in read_results(Path(tmp) / f"{m}-0")]
             == [{k: v for k, v in row.items() if not is_timing(k)} for row in read_results(Path(tmp) / "local-0")]
-            for m in ("dask", "dask_local_n")
+            for m in walls
         )
     med = {k: statistics.median(v) for k, v in walls.items()}
     rpm = {k: 60.0 * n / v for k, v in med.items()}
-    overhead = {k: 1.0 - rpm[k] / rpm["local"] for k in ("dask", "dask_local_n")}
+    others = [k for k in walls if k != "local"]  # "local" is always measured: the reference
+    overhead = {k: 1.0 - rpm[k] / rpm["local"] for k in others}
     eff = {k: statistics.median(lp / (w * a.workers) for lp, w in zip(loops[k], walls[k], strict=True)) for k in walls}
-    eff_overhead = {k: 1.0 - eff[k] / eff["local"] for k in ("dask", "dask_local_n")}
+    eff_overhead = {k: 1.0 - eff[k] / eff["local"] for k in others}
     res = {
         "runs": n,
         "run_duration_s": SPEC["duration"],
@@ -100,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         "dask_overhead_by_efficiency": eff_overhead,
         "dask_cluster_start_s": cluster_start_s,
         "rows_equal": same,
-        "command": "python benchmarks/sweep.py" + (f" --repeats {a.repeats}" if a.repeats != 1 else ""),
+        "command": " ".join(["python benchmarks/sweep.py", *(argv if argv is not None else sys.argv[1:])]),
     }
     atomic_write_json(a.json, res)
     print(
@@ -109,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print("|---|---:|---:|---:|---:|---:|")
     labels = {"local": "local processes (--jobs)", "dask": "Dask, running cluster", "dask_local_n": "Dask local:N"}
-    for k, label in labels.items():
+    for k, label in [(k, v) for k, v in labels.items() if k in walls]:
         ov = "-" if k == "local" else f"{100 * overhead[k]:+.1f} %"
         oe = "-" if k == "local" else f"{100 * eff_overhead[k]:+.1f} %"
         print(f"| {label} | {med[k]:.1f} | {rpm[k]:.1f} | {ov} | {eff[k]:.3f} | {oe} |")
