@@ -72,6 +72,19 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+def _add_sweep(sub: Any) -> None:
+    """The ``sweep`` command's options."""
+    sw = sub.add_parser("sweep", help="run a parameter sweep from a YAML spec (local processes or a Dask cluster)")
+    sw.add_argument("spec", type=Path, metavar="SPEC", help="sweep spec (.yaml), or a sweep directory with --plot")
+    sw.add_argument("--out", type=Path, default=None, help="result directory (default runs/sweep-<spec name>)")
+    sw.add_argument("--scheduler", default=None, metavar="ADDRESS", help=SCHEDULER_HELP)
+    sw.add_argument("--jobs", type=_positive_int, default=None, help="local worker processes (default: all cores)")
+    sw.add_argument("--keep-arrays", action="store_true", help="also save each run's result.npz")
+    sw.add_argument("--retry-failed", action="store_true", help="run again the runs that raised before")
+    sw.add_argument("--plot", action="store_true", help="with a sweep directory: only redraw its sweep.png")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ergoprobe", description="Active tactile shape estimation with ergodic control.")
     p.add_argument("--version", action="version", version=f"ergoprobe {__version__}")
@@ -100,12 +113,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--duration", type=_positive_float, default=80.0, help="simulated seconds per trial (default 80)")
     c.add_argument("--controllers", default="esac,geer", help="comma-separated controllers (default esac,geer)")
     c.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: all cores)")
-    c.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help=SCHEDULER_HELP,
-    )
+    c.add_argument("--scheduler", default=None, metavar="ADDRESS", help=SCHEDULER_HELP)
     c.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the initial conditions (default 0)")
     c.add_argument("--out", type=Path, default=None, help="result directory (default runs/compare-<scene>)")
     c.add_argument("--config", type=Path, default=None, help="run configuration file for every trial")
@@ -125,31 +133,13 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--quick", action="store_true", help="short runs, few seeds (minutes, not comparable)")
     rp.add_argument("--out", type=Path, default=Path("reproduce-out"), help="output folder (default reproduce-out)")
     rp.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: every core)")
-    rp.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help=SCHEDULER_HELP,
-    )
+    rp.add_argument("--scheduler", default=None, metavar="ADDRESS", help=SCHEDULER_HELP)
     rp.add_argument("--duration", type=_positive_float, default=None, help="override the length of every run, s")
     rp.add_argument("--seeds", type=_positive_int, default=None, help="override the seeds per sweep")
     rp.add_argument("--list", action="store_true", help="list the experiments and exit")
     rp.add_argument("--quiet", action="store_true", help="no progress lines")
 
-    sw = sub.add_parser("sweep", help="run a parameter sweep from a YAML spec (local processes or a Dask cluster)")
-    sw.add_argument("spec", type=Path, metavar="SPEC", help="sweep spec (.yaml), or a sweep directory with --plot")
-    sw.add_argument("--out", type=Path, default=None, help="result directory (default runs/sweep-<spec name>)")
-    sw.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help=SCHEDULER_HELP,
-    )
-    sw.add_argument("--jobs", type=_positive_int, default=None, help="local worker processes (default: all cores)")
-    sw.add_argument("--keep-arrays", action="store_true", help="also save each run's result.npz")
-    sw.add_argument("--retry-failed", action="store_true", help="run again the runs that raised before")
-    sw.add_argument("--plot", action="store_true", help="with a sweep directory: only redraw its sweep.png")
-    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_sweep(sub)
 
     b = sub.add_parser("bench", help="time the eSAC step, the estimator update and whole runs against references")
     b.add_argument("--quick", action="store_true", help="fewer repetitions, no reference run, no simulated hour")
