@@ -128,38 +128,46 @@ def task_model(
 ) -> TaskModel:
     """:class:`TaskModel` of the model state ``st`` at ``q0`` ``(n,)``: ``c0`` ``(n,)`` its
     bias torques without the joint damping ``D`` ``(n, n)``, ``R_d`` the held flange
-    orientation."""
+    orientation. (It runs at the model rate: the constant blocks come from a template.)"""
     J, M = st.J, st.M
     n = M.shape[0]
     A = J @ st.MinvJt
-    A.flat[:: A.shape[0] + 1] += gains.damping**2
-    _, Lam, info = dposv(A, np.eye(A.shape[0]))
+    A += gains.damping**2 * _EYE6
+    _, Lam, info = dposv(A, _EYE6)
     if info != 0:  # not positive definite (cannot happen with damping > 0)
         Lam = np.linalg.inv(A)
     P = J.T @ Lam
     N = M - P @ J
     E0 = R_d @ st.R.T
-    L = 0.5 * E0.T
-    L.flat[::4] -= 0.5 * (E0[0, 0] + E0[1, 1] + E0[2, 2])  # -(tr(E0) I - E0^T) / 2
-    dq, qd, one, tau = slice(0, n), slice(n, 2 * n), 2 * n, slice(2 * n + 1, 3 * n + 1)
-    B = np.zeros((3 * n + 12, 3 * n + 1))
+    (e00, e01, e02), (e10, e11, e12), (e20, e21, e22) = E0.tolist()
+    L = 0.5 * (E0.T - (e00 + e11 + e22) * _EYE3)  # -(tr(E0) I - E0^T) / 2
+    dq, qd, one = slice(0, n), slice(n, 2 * n), 2 * n
+    B = _template(n, D)
     B[:n, qd] = M
     B[n : n + 3, dq] = J[:3]
     B[n : n + 3, one] = st.p
     B[n + 3 : n + 6, dq] = L @ J[3:]
-    B[n + 3 : n + 6, one] = orientation_error(st.R, R_d)
+    B[n + 3 : n + 6, one] = (0.5 * (e21 - e12), 0.5 * (e02 - e20), 0.5 * (e10 - e01))  # orientation_error
     B[n + 6 : n + 12, qd] = J
     servo = B[n + 12 : 2 * n + 12]
     servo[:, dq] = -gains.kp_null * N
     servo[:, qd] = D - gains.kd_null * N
     servo[:, one] = c0 + gains.kp_null * (N @ (q_nominal - q0))
-    net = B[2 * n + 12 :]
-    net[:, qd] = -D
-    net[:, one] = -c0
-    net[:, tau] = np.eye(n)
+    B[2 * n + 12 :, one] = -c0
     T = np.empty((n, 9))
     T[:, :6], T[:, 6:] = P, J[:3].T
     _, G, info = dposv(J[:3] @ J[:3].T, J[:3])
     if info != 0:  # a singular position Jacobian (out of reach)
         G = np.linalg.pinv(J[:3].T)
     return TaskModel(q0=np.array(q0, dtype=float), B=B, T=T, G=G)
+
+
+_EYE6, _EYE3 = np.eye(6), np.eye(3)
+
+
+def _template(n: int, D: Array) -> Array:
+    """A fresh ``B`` with its constant blocks: the observer's ``-D qd + tau``."""
+    B = np.zeros((3 * n + 12, 3 * n + 1))
+    B[2 * n + 12 :, n : 2 * n] = -D
+    B[2 * n + 12 :, 2 * n + 1 :] = np.eye(n)
+    return B
