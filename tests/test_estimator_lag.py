@@ -53,14 +53,12 @@ def test_a_lagged_run_is_the_same_run_twice() -> None:
     assert len(a.arrays["est_t"]) == 41  # every update, the last one included
 
 
-def test_the_lag_defaults_to_the_worlds_and_is_checked() -> None:
+def test_the_lag_is_the_papers_loop_by_default() -> None:
     assert build(load_scene("square"), RunConfig()).explorer(0).lag == 0
-    pytest.importorskip("mujoco")
-    assert build(load_scene("square"), RunConfig(world="arm")).explorer(0).lag == 9
-    assert build(load_scene("square"), RunConfig(world="arm", estimator_lag=0.0)).explorer(0).lag == 0
+    assert build(load_scene("square"), RunConfig(estimator_lag=0.05)).explorer(0).lag == 5
 
 
-@pytest.mark.parametrize("lag", [0.1, -0.01, "x", True])
+@pytest.mark.parametrize("lag", [0.1, -0.01, "x", True, None])
 def test_a_lag_outside_the_update_period_is_a_config_error(lag: object) -> None:
     with pytest.raises(ConfigError, match="estimator_lag"):
         RunConfig(estimator_lag=lag)

@@ -195,9 +195,8 @@ def run_square(reference: bool = False, duration: float = 30.0) -> tuple[float, 
 
 
 def run_arm() -> tuple[float, dict[str, float]] | None:
-    """Wall seconds of the square on the simulated arm (60 s, seed 0), where the time went,
-    and the same run's wall seconds with the estimator in the loop (``estimator_lag = 0``);
-    ``None`` without MuJoCo."""
+    """Wall seconds of the square on the simulated arm (60 s, seed 0) and where the time
+    went; ``None`` without MuJoCo."""
     try:
         from ergoprobe.worlds.arm.world import import_mujoco
 
@@ -205,16 +204,12 @@ def run_arm() -> tuple[float, dict[str, float]] | None:
     except ConfigError:
         return None
     wall, r, parts = _timed_square(RunConfig(world="arm", duration=60.0))
-    sync_wall, _, _ = _timed_square(RunConfig(world="arm", duration=60.0, estimator_lag=0.0))
     return wall, {
-        # the estimator's updates ran beside the loop (the arm's estimator_lag): the loop's
-        # own time is the world's and the loop's, including any wait for an update
-        "arm_world_and_loop_s": parts["world_and_loop_s"] + parts["estimator_s"],
+        "arm_world_s": parts["world_and_loop_s"],
         "controller_s": parts["controller_s"],
-        "estimator_beside_s": parts["estimator_s"],
+        "estimator_s": parts["estimator_s"],
         "real_time_factor": float(r.metrics["real_time_factor"]),
         "area_error": float(r.metrics["area_error"]),
-        "wall_s_estimator_in_the_loop": sync_wall,
     }
 
 
@@ -427,11 +422,7 @@ def _bench_arm(out: dict[str, Any], log: Callable[[str], None]) -> None:
     point, _ = run_square(duration=60.0)
     out["run_wall_s"]["arm_square_60s"], out["run_breakdown_s_arm"] = arm
     out["run_wall_s"]["point_square_60s"] = point
-    sync = arm[1]["wall_s_estimator_in_the_loop"]
-    log(
-        f"run square 60 s on the arm: {arm[0]:.1f} s wall ({sync:.1f} s with the estimator in the"
-        f" loop; point probe {point:.1f} s)"
-    )
+    log(f"run square 60 s on the arm: {arm[0]:.1f} s wall (point probe {point:.1f} s)")
 
 
 def _reference_of(res: dict[str, Any], key: str) -> float:
@@ -494,9 +485,6 @@ def table(res: dict[str, Any]) -> str:
     if "arm_square_60s" in w:
         a, p = w["arm_square_60s"], w["point_square_60s"]
         rows.append(f"| run wall (s) | square 60 s: arm / point probe | {a:.1f} | {p:.1f} | {a / p:.1f}x |")
-        sync = res.get("run_breakdown_s_arm", {}).get("wall_s_estimator_in_the_loop")
-        if sync:
-            rows.append(f"| run wall (s) | arm square 60 s: update beside / in the loop | {a:.1f} | {sync:.1f} | |")
     if "hour_first_min_step_ms" in w:
         a, b = w["hour_first_min_step_ms"], w["hour_last_min_step_ms"]
         rows.append(f"| step ms, simulated hour | first / last minute | {a:.3f} / {b:.3f} | | {b / a:.2f} |")

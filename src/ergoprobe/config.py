@@ -95,12 +95,12 @@ class RunConfig:
         BLAS threads inside the loop (its matrix products are small: one is fastest).
     estimator_lag
         Seconds from the start of an estimator update to the control tick that first steers
-        by it, or ``None``: the world's own (``World.estimator_lag`` where it declares one,
-        else 0). ``0`` is the paper's loop: the update finishes before the next control.
-        A positive lag, below the update period ``1 / estimator_rate``, runs the update in a
-        thread beside the loop, as a robot's estimator runs beside its control loop (the
-        arm world's default: the loop then uses both cores). The reported estimates are the
-        same either way; only the controller sees them later.
+        by it. ``0`` (default) is the paper's loop: the update finishes before the next
+        control. A positive lag, below the update period ``1 / estimator_rate``, runs the
+        update in a thread beside the loop and lets the controller follow an estimate that
+        much older, as a robot's estimator beside its control loop would; the reported
+        estimates are the same either way. (With CPython's global interpreter lock the
+        thread does not make a run faster: docs/arm.md#speed.)
     controller, estimator, world
         Registered names of the controller, the estimator and the world
         (:data:`ergoprobe.registry.CONTROLLERS`, ``ESTIMATORS``, ``WORLDS``).
@@ -146,7 +146,7 @@ class RunConfig:
     estimate_level: str | float = "auto"
     level_width: float | None = field(default=None, metadata=rule(gt=0))
     threads: int = field(default=1, metadata=rule(ge=1, le=1024))
-    estimator_lag: float | None = None
+    estimator_lag: float = 0.0
     baselines: BaselineConfig = field(default_factory=BaselineConfig)
     world: str = "point"
     point: PointConfig = field(default_factory=PointConfig)
@@ -175,12 +175,10 @@ class RunConfig:
         self._check_extra()
 
     def _check_lag(self) -> None:
-        """``estimator_lag``: ``None`` or a number in ``[0, 1 / estimator_rate)``."""
+        """``estimator_lag``: a number in ``[0, 1 / estimator_rate)``."""
         lag, period = self.estimator_lag, 1.0 / self.estimator_rate
-        if lag is None:
-            return
         if isinstance(lag, bool) or not isinstance(lag, int | float) or not 0.0 <= lag < period:
-            msg = f"must be null or a number of seconds in [0, {period:g}) (below the update period), got {lag!r}"
+            msg = f"must be a number of seconds in [0, {period:g}) (below the update period), got {lag!r}"
             raise ConfigError(msg, key="estimator_lag")
 
     def _check_extra(self) -> None:

@@ -171,7 +171,6 @@ class Explorer:
         seed: int | None = 0,
         controlled: bool = True,
         probe_radius: float = 0.0,
-        estimator_lag: float = 0.0,
     ):
         self.bounds = as_bounds(bounds)
         #: radius of the sensing tip (workspace units): readings are taken at the tip's
@@ -183,10 +182,9 @@ class Explorer:
         self.dt = float(dt if dt is not None else config.dt)
         #: readings between estimator updates (``config.estimator_rate`` at this ``dt``)
         self.update_every = max(1, int(round(1.0 / (config.estimator_rate * self.dt))))
-        lag = config.estimator_lag if config.estimator_lag is not None else estimator_lag
         #: readings from the start of an update to the first control it steers (0: at once;
         #: else the update runs in a thread meanwhile, see ``RunConfig.estimator_lag``)
-        self.lag = min(self.update_every - 1, max(0, int(round(float(lag) / self.dt))))
+        self.lag = min(self.update_every - 1, max(0, int(round(float(config.estimator_lag) / self.dt))))
         default_basis, default_grid = grids_for(self.bounds, config)
         self.basis = basis or default_basis
         self.grid = grid or default_grid

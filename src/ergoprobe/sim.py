@@ -73,7 +73,6 @@ class Components:
             dt=self.world.dt,
             seed=seed,
             probe_radius=getattr(self.world, "probe_radius", 0.0),
-            estimator_lag=getattr(self.world, "estimator_lag", 0.0),
         )
 
     def recorder(self, explorer: Explorer) -> Recorder:

@@ -169,9 +169,7 @@ class World(Protocol):
     # readings give (workspace units; 0 if absent); ``evaluation() -> dict``, truth
     # metrics a world keeps of its last run (e.g. the arm's contact detection against the
     # simulator's contacts), merged into ``metrics.json`` by :func:`ergoprobe.simulate`;
-    # ``arrays() -> dict`` of arrays it adds to the result file (the arm's joint angles);
-    # ``estimator_lag: float``, the default of ``RunConfig.estimator_lag`` for it (seconds
-    # an update may run beside the control loop; 0 if absent).
+    # ``arrays() -> dict`` of arrays it adds to the result file (the arm's joint angles).
 
 
 def check_control(u: Any, n_u: int) -> Vector:

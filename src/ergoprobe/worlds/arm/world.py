@@ -150,10 +150,6 @@ def _leash(ref: list[float], px: float, py: float, vx: float, vy: float) -> None
 #: after the tip leaves (the residual decays), and those readings lie outside the surface.
 PRESSING = 0.25
 
-#: Default ``RunConfig.estimator_lag`` of the arm, seconds: an update runs beside the
-#: control loop for most of the estimator's period (so the loop uses both cores).
-ESTIMATOR_LAG = 0.09
-
 #: The joint torque limits as floats (the servo's clip runs in plain floats).
 _LIMITS = TORQUE_LIMIT.tolist()
 
@@ -217,9 +213,6 @@ class Arm:
         #: the tip sphere's radius in scene units: readings are at its centre (the
         #: Explorer shrinks its estimate by it)
         self.probe_radius = self.cfg.tip_radius / self.map.scale
-        #: an estimator update runs beside the control loop and steers 9 ticks after it
-        #: starts, as a robot's estimator beside its controller (``RunConfig.estimator_lag``)
-        self.estimator_lag = ESTIMATOR_LAG
         self.mj = import_mujoco()
         self.xml = scene_xml(scene, self.cfg, self.map)
         self.model = self.mj.MjModel.from_xml_string(self.xml)
