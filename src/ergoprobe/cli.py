@@ -83,6 +83,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--world", default=None, help="world: point (simulated probe, default) or arm (Baxter in MuJoCo, extra 'arm')"
     )
+    r.add_argument("--probes", type=_positive_int, default=None, help="a team of N probes sharing one estimate")
+    r.add_argument("--array", default=None, metavar="NAME|FILE", help="tactile array: line5, ring8, cross7 or a file")
     r.add_argument("--config", type=Path, default=None, help="run configuration file (.toml/.yaml/.json)")
     r.add_argument("--animate", action="store_true", help="also write an animated GIF of the run")
     r.add_argument("--live", action="store_true", help="watch the run in a window (closing it stops the run)")
@@ -213,6 +215,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         changes["sensing"] = _sensing_arg(args.sensing)
     if args.world is not None:
         changes["world"] = args.world
+    changes.update(_team_changes(cfg, args.probes, args.array))
     if changes:
         try:
             cfg = cfg.replace(**changes)
@@ -252,6 +255,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for f in files:
         print(f"  wrote {f}")
     return 0
+
+
+def _team_changes(cfg: RunConfig, probes: int | None, array: str | None) -> dict[str, Any]:
+    """``--probes N`` and ``--array NAME|FILE``: the team world with those settings."""
+    if probes is None and array is None:
+        return {}
+    import dataclasses
+
+    from ergoprobe.worlds.team import array_from_arg
+
+    extra = dict(cfg.extra)
+    try:
+        if probes is not None:
+            extra["probes"] = dataclasses.replace(cfg.settings("probes"), count=probes, starts=None)
+        if array is not None:
+            extra["array"] = array_from_arg(array)
+    except ConfigError as exc:
+        arg = "--probes" if exc.key and exc.key.startswith("probes") else "--array"
+        raise ConfigError(exc.message, source=exc.source or "argument", key=arg) from None
+    return {"world": "team", "extra": extra}
 
 
 def _print_metrics(m: dict[str, Any], name: str, seed: int, out: Path) -> None:

@@ -252,7 +252,9 @@ class Explorer:
             self._track_motion(*sensed)
             for i in range(sensed[0].k):
                 self._take_point(sensed[0], i)
-        self.memory.add(reading.x[:n], self.dt)
+        # a team or an array: the time average runs over every sensing point
+        points = getattr(self.dynamics, "sensing_points", None)
+        self.memory.add(reading.x[:n] if points is None else points(reading.x), self.dt)
         self._reading = reading
         if self.n_observed % self.update_every == 0 and self._pending_X:
             self.update(reading.t)
@@ -294,6 +296,10 @@ class Explorer:
             planned = self.dynamics.step(self._prev_x, last_u, self.dt)
             self._motion = planned[:n] - self._prev_x[:n]
             self._impulse = planned[n : 2 * n] - x[n : 2 * n] if len(x) >= 2 * n else planned[:n] - x[:n]
+            bodies = getattr(self.dynamics, "bodies", 1)
+            if bodies > 1:  # a team: (bodies, n), each body's own motion and impulse
+                pl, now, before = planned.reshape(bodies, -1), x.reshape(bodies, -1), self._prev_x.reshape(bodies, -1)
+                self._motion, self._impulse = pl[:, :n] - before[:, :n], pl[:, n : 2 * n] - now[:, n : 2 * n]
         elif self._anchor is None:
             self._anchor = x[:n]
         else:
@@ -328,7 +334,11 @@ class Explorer:
         """Unit vector into the surface at blocked point ``i``, or ``None`` if unknown."""
         if reading.normal is not None and reading.normal[i].any():
             return -reading.normal[i]
-        d = self._impulse if self._impulse is not None and np.any(self._impulse != 0.0) else self._motion
+        imp, motion = self._impulse, self._motion
+        if imp is not None and imp.ndim == 2:  # a team: the body of point i
+            b = int(self.dynamics.body_of[i])  # type: ignore[attr-defined]
+            imp, motion = imp[b], None if motion is None else motion[b]
+        d = imp if imp is not None and np.any(imp != 0.0) else motion
         norm = float(np.linalg.norm(d)) if d is not None else 0.0
         return d / norm if norm > 0 else None
 

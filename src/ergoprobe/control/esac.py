@@ -307,19 +307,26 @@ class ESAC:
         ``c_k`` and ``sum_k W_k grad F_k`` share them; ``rho(t_0)`` is one matrix-vector product;
         with ``u_0 = 0`` and a diagonal ``R`` the action of eq. 12 by Sherman-Morrison.
         """
-        c, b = self.config, self.basis
         npos, N = self.dynamics.n_pos, self.N
         pos = (self._Px_pos @ x + self._Qu_pos @ self.u0).reshape(N, npos)
-        arg = (pos - self._low)[:, :, None] * self._omega[None]  # (N, n, K)
+        lx, c_k = self._running_grad(pos, memory, phi_k, memory.t + N * self.dt)
+        rho0 = self._M_rho @ lx.ravel()
+        return self._act_on(x, rho0), rho0, c_k
+
+    def _running_grad(self, pos: Points, memory: ErgodicMemory, phi_k: Coeffs, t_tot: float) -> tuple[Points, Coeffs]:
+        """``l_x`` ``(m, n_pos)`` at the predicted sensing points ``pos`` ``(m, n_pos)`` and
+        the predicted ``c_k``, the time average over ``t_tot`` seconds (history and horizon)."""
+        c, b = self.config, self.basis
+        npos, m = pos.shape[1], pos.shape[0]
+        arg = (pos - self._low)[:, :, None] * self._omega[None]  # (m, n, K)
         cs, sn = np.cos(arg), np.sin(arg)
-        t_tot = memory.t + N * self.dt
         if npos == 2:
             K0, K1 = b.shape
             c0, c1 = cs[:, 0, :K0], cs[:, 1, :K1]
             c_k = (memory.S + (c0.T @ c1) * self._dt_hk) / t_tot
             Wh = self._Lambda_hk * (c_k - phi_k)
             # d/dx_i cos(w x) = -w sin(w x): the -w goes into the weights
-            g = np.empty((N, 2))
+            g = np.empty((m, 2))
             g[:, 0] = np.einsum("tb,tb->t", sn[:, 0, :K0] @ (self._m_omega[0][:, None] * Wh), c1)
             g[:, 1] = np.einsum("tb,tb->t", c0 @ (Wh * self._m_omega[1][None, :]), sn[:, 1, :K1])
         else:
@@ -332,7 +339,11 @@ class ESAC:
         lx = (2.0 * c.q / t_tot) * g + (2.0 * c.barrier_weight) * (
             pos - np.minimum(np.maximum(pos, self._bar_lo), self._bar_hi)
         )
-        rho0 = self._M_rho @ lx.ravel()
+        return lx, c_k
+
+    def _act_on(self, x: Vector, rho0: Vector) -> Vector:
+        """The saturated action of eq. 12 for the adjoint ``rho(t_0)`` ``(n_x,)``."""
+        c = self.config
         if self._R_inv_diag is not None and not self.u0.any():
             hr = self._hT @ rho0
             Rh = self._R_inv_diag * hr
@@ -342,9 +353,8 @@ class ESAC:
                 u = u * (c.u_max / nu) if nu > c.u_max else u
             else:
                 u = np.minimum(np.maximum(u, -c.u_max), c.u_max)
-        else:
-            u = self.action(x, rho0)
-        return u, rho0, c_k
+            return u
+        return self.action(x, rho0)
 
     def action(self, x: Vector, rho: Vector) -> Vector:
         """Closed-form action of eq. 12, saturated.
@@ -427,5 +437,19 @@ class ESAC:
 
 @register_controller("esac", settings=ESACConfig)
 def make_esac(dynamics: ControlAffine, basis: FourierBasis, config: RunConfig) -> ESAC:
-    """eSAC with the run's ``esac`` settings, sampling at the run's control period."""
+    """eSAC with the run's ``esac`` settings, sampling at the run's control period (for a
+    team or an array, :class:`~ergoprobe.control.team.TeamESAC` with the ``probes`` settings)."""
+    if hasattr(dynamics, "bodies"):
+        from ergoprobe.control.team import TeamESAC
+
+        team = config.settings("probes")
+        return TeamESAC(  # type: ignore[return-value]
+            dynamics,
+            basis,
+            config.settings("esac"),
+            dt=config.dt,
+            spacing=dynamics.spacing,  # type: ignore[attr-defined]
+            separation_weight=team.separation_weight,
+            separation_margin=team.separation_margin,
+        )
     return ESAC(dynamics, basis, config.settings("esac"), dt=config.dt)

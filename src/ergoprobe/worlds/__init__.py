@@ -8,16 +8,21 @@ from ergoprobe.worlds.arm import ArmConfig
 from ergoprobe.worlds.base import NO_READING, Reading, World, check_control
 from ergoprobe.worlds.point import PointConfig, PointProbe
 from ergoprobe.worlds.replay import ReplayWorld
+from ergoprobe.worlds.team import ArrayConfig, TeamConfig, TeamDynamics, TeamWorld
 
 __all__ = [
     "NO_READING",
     "WORLDS",
     "Arm",
     "ArmConfig",
+    "ArrayConfig",
     "PointConfig",
     "PointProbe",
     "Reading",
     "ReplayWorld",
+    "TeamConfig",
+    "TeamDynamics",
+    "TeamWorld",
     "World",
     "check_control",
     "register_world",

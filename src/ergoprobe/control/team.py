@@ -1,0 +1,131 @@
+"""Centralized eSAC for a team of sensing bodies (:class:`~ergoprobe.worlds.team.TeamDynamics`).
+
+One joint cost over the stacked state: the ergodic metric of the time average over every
+sensing point of every body, history and horizon (Mathew & Mezic 2011: the team's ``c_k``
+is the average over all agents' trajectories), the workspace barrier at every taxel, and a
+separation term between bodies. Its discrete adjoint is block diagonal (the bodies'
+dynamics are independent), and body ``b``'s block is the gradient of the joint cost in its
+own state with the others held on their predicted plans (``u_0``). Each body then takes
+eq. 12 with its own block, desired sensitivity ``alpha_d`` and actuator limit: the
+sequential-action step of every body accounts for the others along their current plans.
+A team of one body with one taxel is :class:`~ergoprobe.control.esac.ESAC`, number for
+number. Depends on :mod:`ergoprobe.control.esac`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ergoprobe._types import Array, Coeffs, Points, Vector
+from ergoprobe.basis import FourierBasis
+from ergoprobe.control.base import Observation
+from ergoprobe.control.esac import ESAC, ESACConfig
+from ergoprobe.ergodic import ErgodicMemory, ergodic_metric
+
+
+class TeamESAC:
+    """eSAC over ``dynamics.bodies`` bodies carrying ``dynamics.offsets`` taxels each.
+
+    Parameters
+    ----------
+    dynamics
+        A :class:`~ergoprobe.worlds.team.TeamDynamics`.
+    basis
+        Fourier basis of the workspace.
+    config
+        eSAC parameters (``mode = "paper"``: the action applied at once).
+    dt
+        Sampling period and prediction step.
+    spacing, separation_weight, separation_margin
+        Bodies closer than ``D = spacing + separation_margin`` pay ``w relu(D - d)^2`` per pair
+        and horizon point.
+    """
+
+    def __init__(
+        self,
+        dynamics,  # TeamDynamics (not imported: control does not depend on worlds)
+        basis: FourierBasis,
+        config: ESACConfig | None = None,
+        *,
+        dt: float,
+        spacing: float = 0.0,
+        separation_weight: float = 0.0,
+        separation_margin: float = 0.0,
+    ):
+        self.dynamics = dynamics
+        self.basis = basis
+        self.config = config or ESACConfig()
+        #: the eSAC of one body: its prediction matrices, its ergodic gradient, its action
+        self.single = ESAC(dynamics.body, basis, self.config, dt=dt)
+        self.dt, self.N = self.single.dt, self.single.N
+        self.B, self.n = int(dynamics.bodies), int(dynamics.n)
+        self.offsets = np.asarray(dynamics.offsets, dtype=float)
+        self.M = self.offsets.shape[0]
+        self.D = float(spacing) + float(separation_margin)
+        self.w_sep = float(separation_weight)
+
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """Nothing to forget (the paper's mode keeps no schedule)."""
+        self.single.reset(rng)
+
+    def predict_positions(self, x: Vector) -> Array:
+        """``(B, N, n)`` body positions on the horizon under ``u_0``."""
+        s, n = self.single, self.n
+        xb = x.reshape(self.B, 2 * n)
+        return np.stack([(s._Px_pos @ xb[b] + s._Qu_pos @ s.u0).reshape(self.N, n) for b in range(self.B)])
+
+    def _points(self, pos: Array) -> Points:
+        """``(B N M, n)`` taxel positions of the body positions ``pos`` ``(B, N, n)``."""
+        return (pos[:, :, None, :] + self.offsets[None, None]).reshape(-1, self.n)
+
+    def separation(self, pos: Array) -> tuple[float, Array]:
+        """Separation cost ``sum_j sum_{b<l} w relu(D - |p_b - p_l|)^2`` and its gradient
+        ``(B, N, n)`` at the body positions ``pos`` ``(B, N, n)``."""
+        grad = np.zeros_like(pos)
+        val = 0.0
+        for b in range(self.B):
+            for ell in range(b + 1, self.B):
+                r = pos[b] - pos[ell]  # (N, n)
+                d = np.sqrt(np.sum(r * r, axis=1))
+                gap = np.maximum(self.D - d, 0.0)
+                val += self.w_sep * float(np.sum(gap * gap))
+                # d/dp_b w (D - d)^2 = -2 w (D - d) r / d
+                g = (-2.0 * self.w_sep * gap / np.maximum(d, 1e-12))[:, None] * r
+                grad[b] += g
+                grad[ell] -= g
+        return val, grad
+
+    def cost(self, x: Vector, memory: ErgodicMemory, phi_k: Coeffs) -> float:
+        """The discrete joint cost of the predicted plans from ``x``: ``q E(c_k) + dt sum_j
+        (barrier + separation)``, ``c_k`` over every taxel of every body."""
+        s, c = self.single, self.config
+        pos = self.predict_positions(x)
+        pts = self._points(pos)
+        t_tot = memory.t + self.N * self.dt * (self.B * self.M)
+        c_k = (memory.S + self.dt * self.basis.sum_F(pts)) / t_tot
+        bval, _ = s.barrier(pts)
+        sval = self.separation(pos)[0] if self.B > 1 else 0.0
+        return c.q * ergodic_metric(c_k, phi_k, self.basis.Lambda_k) + self.dt * (float(bval.sum()) + sval)
+
+    def rho0(self, x: Vector, memory: ErgodicMemory, phi_k: Coeffs) -> tuple[Array, Coeffs]:
+        """``(B, 2 n)`` each body's ``rho(t_0)`` (its block of the joint adjoint) and the
+        predicted ``c_k``."""
+        s = self.single
+        pos = self.predict_positions(x)
+        t_tot = memory.t + self.N * self.dt * (self.B * self.M)
+        lx, c_k = s._running_grad(self._points(pos), memory, phi_k, t_tot)
+        lx = lx.reshape(self.B, self.N, self.M, self.n)
+        # a body's gradient sums over its taxels: d/dp F_k(p + o_m) = grad F_k at the taxel
+        lx = lx.sum(axis=2) if self.M > 1 else lx[:, :, 0]
+        if self.B > 1 and self.w_sep > 0:
+            lx = lx + self.separation(pos)[1]
+        return np.stack([s._M_rho @ lx[b].ravel() for b in range(self.B)]), c_k
+
+    def act(self, obs: Observation) -> Vector:
+        """The stacked control ``(B n,)``: eq. 12 per body on its block of the adjoint."""
+        x = obs.x
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"eSAC got a non-finite state {x}")
+        rho, _ = self.rho0(x, obs.memory, obs.phi_k)
+        xb = x.reshape(self.B, 2 * self.n)
+        return np.concatenate([self.single._act_on(xb[b], rho[b]) for b in range(self.B)])
