@@ -205,3 +205,30 @@ def test_cli_probes_and_array(tmp_path, capsys):
     assert m["n_samples"] == 100 * 10
     assert main(["run", "torus", "--array", "line5", "--duration", "1", "--out", str(tmp_path / "b")]) == 2
     assert "array.offsets" in capsys.readouterr().err
+
+
+def test_batched_team_step_agrees_with_one_body_at_a_time():
+    """The vectorised prediction, separation and action of several bodies against the
+    single-body formulas applied body by body (to 1e-12)."""
+    rng = np.random.default_rng(7)
+    bounds = np.array([[0.0, 1.0], [0.0, 1.0]])
+    basis = FourierBasis(bounds, 8)
+    mem = ErgodicMemory(basis)
+    mem.add(rng.uniform(0.1, 0.9, (200, 2)), 0.01)
+    phi_k = rng.normal(size=basis.shape) * 0.1
+    dyn = TeamDynamics(2, 4, np.zeros((1, 2)), radius=0.02)
+    ctrl = TeamESAC(dyn, basis, dt=0.01, spacing=dyn.spacing, separation_weight=500.0, separation_margin=0.05)
+    x = np.concatenate([np.r_[rng.uniform(0.1, 0.3, 2), rng.normal(size=2)] for _ in range(4)])
+    xb = x.reshape(4, 4)
+    s = ctrl.single
+    loop = np.stack([(s._Px_pos @ xb[b]).reshape(s.N, 2) for b in range(4)])
+    np.testing.assert_allclose(ctrl.predict_positions(x), loop, rtol=0, atol=1e-12)
+    val, _ = ctrl.separation(loop)
+    pairs = [(b, c) for b in range(4) for c in range(b + 1, 4)]
+    ref = sum(500.0 * np.sum(np.maximum(ctrl.D - np.linalg.norm(loop[b] - loop[c], axis=1), 0) ** 2) for b, c in pairs)
+    assert val > 0 and np.isclose(val, ref, rtol=1e-12)
+    rho = ctrl.rho0(x, mem, phi_k)[0]
+    u = ctrl.act(_obs(x, mem, phi_k, basis)).reshape(4, 2)
+    for b in range(4):
+        np.testing.assert_allclose(u[b], s._act_on(xb[b], rho[b]), rtol=1e-12, atol=1e-12)
+        assert np.linalg.norm(u[b]) <= s.config.u_max * (1 + 1e-12)

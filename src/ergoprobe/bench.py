@@ -106,6 +106,28 @@ def esac_case(n: int, K: int, fast: bool, reps: int, seed: int = 0) -> float:
     return _median_ms(lambda: esac.act(obs[next(i) % len(obs)]), reps)
 
 
+def esac_team_case(n: int, K: int, bodies: int, reps: int, seed: int = 0) -> float:
+    """Median ms of one centralized eSAC step of ``bodies`` probes (:class:`TeamESAC`), the
+    memory and target as in :func:`esac_case`, the probes spread apart."""
+    from ergoprobe.control.team import TeamESAC
+    from ergoprobe.worlds.team import TeamDynamics
+
+    rng = np.random.default_rng(seed)
+    bounds = np.array([[0.0, 1.0]] * n)
+    basis = FourierBasis(bounds, K)
+    grid = Grid.regular(bounds, 32 if n == 3 else 100)
+    phi_k = basis.coefficients(normalize_density(1.0 + rng.random(grid.shape), grid), grid)
+    memory = ErgodicMemory(basis)
+    memory.add(np.clip(0.5 + np.cumsum(rng.normal(0.0, 0.01, (1000 * bodies, n)), axis=0), 0.05, 0.95), 0.01)
+    dyn = TeamDynamics(n, bodies, np.zeros((1, n)), radius=0.01)
+    team = TeamESAC(dyn, basis, ESACConfig(), dt=RunConfig().dt, spacing=dyn.spacing, separation_weight=500.0)
+    body = [np.r_[rng.uniform(0.2, 0.8, n), rng.normal(0.0, 0.3, n)] for _ in range(16 * bodies)]
+    states = [np.concatenate(body[j * bodies : (j + 1) * bodies]) for j in range(16)]
+    obs = [Observation(10.0, x, memory, phi_k, grid, phi_k) for x in states]
+    i = iter(range(10**9))
+    return _median_ms(lambda: team.act(obs[next(i) % len(obs)]), reps)
+
+
 # -- estimator --------------------------------------------------------------------------------------
 def sample_sets(n_max: int = 8000, flip: float = 0.03) -> dict[bool, tuple[np.ndarray, np.ndarray]]:
     """Raw samples of a closed-loop run on the square, ``(X, y)`` with ``n_max`` samples in the
@@ -241,6 +263,8 @@ def run_bench(config: BenchConfig, log: Callable[[str], None] = print) -> dict[s
             out["esac_step_ms"][key] = esac_case(n, K, True, config.esac_reps)
             out["esac_step_ms_reference"][key] = esac_case(n, K, False, config.esac_reps_reference)
             log(f"esac {key}: {out['esac_step_ms'][key]:.4f} ms (reference {out['esac_step_ms_reference'][key]:.3f})")
+        out["esac_step_ms"]["2d_100_x4"] = esac_team_case(2, 10, 4, config.esac_reps)  # a team of 4 probes
+        log(f"esac 2d_100_x4 (4 probes): {out['esac_step_ms']['2d_100_x4']:.4f} ms")
         log("estimator: simulating the sample sets ...")
         sets = sample_sets(max(m for m, _ in ESTIMATOR_CASES.values()))
         for name in ("estimator_update_ms", "estimator_update_ms_paper", "iou", "iou_paper"):
@@ -294,7 +318,10 @@ def ratios(res: dict[str, Any]) -> dict[str, float]:
     """Speed-ups (reference / fast) and the hour's drift (last / first minute)."""
     r: dict[str, float] = {}
     for key, v in res.get("esac_step_ms", {}).items():
-        r[f"esac_{key}"] = res["esac_step_ms_reference"][key] / v
+        if key in res.get("esac_step_ms_reference", {}):  # a team step has no reference path
+            r[f"esac_{key}"] = res["esac_step_ms_reference"][key] / v
+    if "2d_100_x4" in res.get("esac_step_ms", {}):
+        r["esac_2d_100_x4_over_2d_100"] = res["esac_step_ms"]["2d_100_x4"] / res["esac_step_ms"]["2d_100"]
     for key, v in res.get("estimator_update_ms", {}).items():
         r[f"estimator_{key}"] = res["estimator_update_ms_paper"][key] / v
     w = res.get("run_wall_s", {})
@@ -310,6 +337,7 @@ def ratios(res: dict[str, Any]) -> dict[str, float]:
 TARGETS = {
     ("esac_step_ms", "2d_100"): ("<=", 0.1),
     ("esac_step_ms", "3d_1000"): ("<=", 1.0),
+    ("ratios", "esac_2d_100_x4_over_2d_100"): ("<=", 4.5),
     ("estimator_update_ms", "clean_8000"): ("<=", 10.0),
     ("estimator_update_ms", "noisy_8000"): ("<=", 20.0),
     ("ratios", "estimator_clean_8000"): (">=", 30.0),
@@ -324,8 +352,9 @@ def table(res: dict[str, Any]) -> str:
     """The results as a Markdown table (with the targets of the performance issue)."""
     rows = ["| figure | case | fast | reference | ratio |", "|---|---|---|---|---|"]
     for key in res.get("esac_step_ms", {}):
-        f, ref = res["esac_step_ms"][key], res["esac_step_ms_reference"][key]
-        rows.append(f"| eSAC step (ms) | {key} | {f:.4f} | {ref:.3f} | {ref / f:.0f}x |")
+        f, ref = res["esac_step_ms"][key], res.get("esac_step_ms_reference", {}).get(key)
+        tail = f"{ref:.3f} | {ref / f:.0f}x" if ref else " | "  # a team step has no reference path
+        rows.append(f"| eSAC step (ms) | {key} | {f:.4f} | {tail} |")
     for key in res.get("estimator_update_ms", {}):
         f, ref = res["estimator_update_ms"][key], res["estimator_update_ms_paper"][key]
         rows.append(f"| estimator update (ms) | {key} | {f:.2f} | {ref:.1f} | {ref / f:.0f}x |")

@@ -72,7 +72,9 @@ class TeamESAC:
         """``(B, N, n)`` body positions on the horizon under ``u_0``."""
         s, n = self.single, self.n
         xb = x.reshape(self.B, 2 * n)
-        return np.stack([(s._Px_pos @ xb[b] + s._Qu_pos @ s.u0).reshape(self.N, n) for b in range(self.B)])
+        if self.B == 1 or s.u0.any():  # one body: exactly the single eSAC's prediction
+            return np.stack([(s._Px_pos @ xb[b] + s._Qu_pos @ s.u0).reshape(self.N, n) for b in range(self.B)])
+        return (xb @ s._Px_pos.T).reshape(self.B, self.N, n)  # u_0 = 0: x_j = A_d^j x_0
 
     def _points(self, pos: Array) -> Points:
         """``(B N M, n)`` taxel positions of the body positions ``pos`` ``(B, N, n)``."""
@@ -81,19 +83,14 @@ class TeamESAC:
     def separation(self, pos: Array) -> tuple[float, Array]:
         """Separation cost ``sum_j sum_{b<l} w relu(D - |p_b - p_l|)^2`` and its gradient
         ``(B, N, n)`` at the body positions ``pos`` ``(B, N, n)``."""
-        grad = np.zeros_like(pos)
-        val = 0.0
-        for b in range(self.B):
-            for ell in range(b + 1, self.B):
-                r = pos[b] - pos[ell]  # (N, n)
-                d = np.sqrt(np.sum(r * r, axis=1))
-                gap = np.maximum(self.D - d, 0.0)
-                val += self.w_sep * float(np.sum(gap * gap))
-                # d/dp_b w (D - d)^2 = -2 w (D - d) r / d
-                g = (-2.0 * self.w_sep * gap / np.maximum(d, 1e-12))[:, None] * r
-                grad[b] += g
-                grad[ell] -= g
-        return val, grad
+        r = pos[:, None] - pos[None]  # (B, B, N, n): p_b - p_l
+        d = np.sqrt(np.einsum("blji,blji->blj", r, r))
+        gap = np.maximum(self.D - d, 0.0)
+        gap[np.arange(self.B), np.arange(self.B)] = 0.0
+        val = 0.5 * self.w_sep * float(np.sum(gap * gap))  # each pair counted twice
+        # d/dp_b w (D - d)^2 = -2 w (D - d) (p_b - p_l) / d
+        coef = -2.0 * self.w_sep * gap / np.maximum(d, 1e-12)
+        return val, np.einsum("blj,blji->bji", coef, r)
 
     def cost(self, x: Vector, memory: ErgodicMemory, phi_k: Coeffs) -> float:
         """The discrete joint cost of the predicted plans from ``x``: ``q E(c_k) + dt sum_j
@@ -119,7 +116,9 @@ class TeamESAC:
         lx = lx.sum(axis=2) if self.M > 1 else lx[:, :, 0]
         if self.B > 1 and self.w_sep > 0:
             lx = lx + self.separation(pos)[1]
-        return np.stack([s._M_rho @ lx[b].ravel() for b in range(self.B)]), c_k
+        if self.B == 1:
+            return (s._M_rho @ lx[0].ravel())[None], c_k
+        return lx.reshape(self.B, -1) @ s._M_rho.T, c_k
 
     def act(self, obs: Observation) -> Vector:
         """The stacked control ``(B n,)``: eq. 12 per body on its block of the adjoint."""
@@ -127,5 +126,20 @@ class TeamESAC:
         if not np.all(np.isfinite(x)):
             raise ValueError(f"eSAC got a non-finite state {x}")
         rho, _ = self.rho0(x, obs.memory, obs.phi_k)
-        xb = x.reshape(self.B, 2 * self.n)
-        return np.concatenate([self.single._act_on(xb[b], rho[b]) for b in range(self.B)])
+        s = self.single
+        if self.B == 1 or s._R_inv_diag is None or s.u0.any():
+            xb = x.reshape(self.B, 2 * self.n)
+            return np.concatenate([s._act_on(xb[b], rho[b]) for b in range(self.B)])
+        return self._act_all(rho).ravel()
+
+    def _act_all(self, rho: Array) -> Array:
+        """``(B, n)`` eq. 12 for every body at once (``u_0 = 0``, diagonal ``R``: as
+        :meth:`ESAC._act_on`), each saturated on its own."""
+        s, c = self.single, self.config
+        hr = rho @ s._hT.T  # (B, n_u)
+        Rh = s._R_inv_diag * hr
+        u = Rh * (c.alpha_d / (1.0 + np.sum(hr * Rh, axis=1)))[:, None]
+        if c.saturation == "norm":
+            nu = np.sqrt(np.sum(u * u, axis=1))
+            return u * np.where(nu > c.u_max, c.u_max / np.maximum(nu, 1e-300), 1.0)[:, None]
+        return np.minimum(np.maximum(u, -c.u_max), c.u_max)
