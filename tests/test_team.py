@@ -161,7 +161,7 @@ def test_spread_starts_are_free_apart_and_seeded():
     assert np.array_equal(s0[0], scene.start)
     assert scene.sdf(s0).min() > 0
     gaps = np.linalg.norm(s0[:, None] - s0[None], axis=2)[np.triu_indices(5, 1)]
-    assert gaps.min() > 0.2  # spread, not merely apart
+    assert gaps.min() >= 0.15  # spread (SPREAD_GAP), not merely apart
 
 
 def test_short_team_run_beats_a_quality_floor_on_several_seeds(tmp_path):

@@ -69,13 +69,31 @@ def draw_estimate(ax: plt.Axes, mask: np.ndarray, grid: Grid, **kw: Any) -> None
         ax.contour(grid.axes[0], grid.axes[1], m.T, levels=[0.5], colors=EST, linewidths=kw.pop("lw", 1.5), **kw)
 
 
-def draw_traj(ax: plt.Axes, pos: np.ndarray, **kw: Any) -> None:
-    """Probe trajectory in magenta; its start as a square and end as a circle."""
+def draw_traj(ax: plt.Axes, pos: np.ndarray, color: str = TRAJ, **kw: Any) -> None:
+    """Probe trajectory (magenta by default); its start as a square and end as a circle."""
     if len(pos) == 0:
         return
-    ax.plot(pos[:, 0], pos[:, 1], color=TRAJ, lw=kw.pop("lw", 0.8), **kw)
-    ax.plot(pos[0, 0], pos[0, 1], "s", color=TRAJ, ms=6, mec="k", mew=0.5)
-    ax.plot(pos[-1, 0], pos[-1, 1], "o", color=TRAJ, ms=5, mec="k", mew=0.5)
+    ax.plot(pos[:, 0], pos[:, 1], color=color, lw=kw.pop("lw", 0.8), **kw)
+    ax.plot(pos[0, 0], pos[0, 1], "s", color=color, ms=6, mec="k", mew=0.5)
+    ax.plot(pos[-1, 0], pos[-1, 1], "o", color=color, ms=5, mec="k", mew=0.5)
+
+
+#: Colours of a team's further probes (the first one keeps :data:`TRAJ`).
+TEAM_COLOURS = ("tab:orange", "tab:cyan", "tab:olive", "tab:pink", "tab:brown", "tab:purple", "tab:gray")
+
+
+def body_paths(x: np.ndarray, run: dict[str, Any], dim: int) -> list[np.ndarray]:
+    """``(T, dim)`` positions of every body of a run's true states ``x`` ``(T, n_x)``: one
+    for the point probe or the arm, one per probe of a team (``world`` team or array)."""
+    if run.get("world") not in ("team", "array"):
+        return [x[:, :dim]]
+    B = x.shape[1] // (2 * dim)
+    return [x[:, 2 * dim * b : 2 * dim * b + dim] for b in range(B)]
+
+
+def body_colour(b: int) -> str:
+    """The colour of body ``b``'s path."""
+    return TRAJ if b == 0 else TEAM_COLOURS[(b - 1) % len(TEAM_COLOURS)]
 
 
 def style_axes(ax: plt.Axes, scene: Scene, title: str | None = None) -> None:

@@ -13,6 +13,8 @@ from ergoprobe.plot.common import (
     EST,
     TRAJ,
     TRUE,
+    body_colour,
+    body_paths,
     draw_estimate,
     draw_posterior,
     draw_traj,
@@ -44,7 +46,7 @@ def plot_summary(result: RunResult, path: str | Path | None = None, times: tuple
     tg = Grid(scene.bounds, tuple(result.config["target_grid"]))
     duration = float(result.config["run"]["duration"])
     ts = snapshot_times(duration, times)
-    pos = a["x"][:, :2]
+    paths = body_paths(a["x"], result.config.get("run", {}), 2)  # a team: one path per probe
     t = a["t"]
     fig = plt.figure(figsize=(2.6 * len(ts), 5.6), constrained_layout=True)
     gs = fig.add_gridspec(2, len(ts), height_ratios=[2.2, 1])
@@ -57,7 +59,8 @@ def plot_summary(result: RunResult, path: str | Path | None = None, times: tuple
         draw_true(ax, scene)
         draw_estimate(ax, a["snap_mask"][j], tg)
         sel = (t >= prev) & (t <= ti)
-        draw_traj(ax, pos[sel])
+        for b, pos in enumerate(paths):
+            draw_traj(ax, pos[sel], color=body_colour(b))
         style_axes(ax, scene, f"t = {ti:g} s")
         if i:
             ax.set_ylabel("")

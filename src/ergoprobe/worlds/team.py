@@ -51,6 +51,12 @@ ARRAYS: dict[int, dict[str, tuple[tuple[float, ...], ...]]] = {
 }
 
 
+#: Spread starts: uniform draws over the free workspace at least this fraction of the
+#: workspace's smallest side apart. Farthest-point starts (the corners) were worse on the
+#: clover: the probes circled the corners' ring for 9 s before touching (docs/team.md).
+SPREAD_GAP = 0.15
+
+
 @dataclass(frozen=True)
 class TeamConfig:
     """The team (sub-table ``probes``).
@@ -254,8 +260,8 @@ class TeamWorld:
         return ok.reshape(len(P), -1).all(axis=1)
 
     def starts(self, seed: int | None) -> Points:
-        """``(B, n)`` start positions: ``probes.starts``, or the scene's start then the
-        farthest free candidates (from the seed's own stream)."""
+        """``(B, n)`` start positions: ``probes.starts``, or the scene's start then free
+        uniform draws (from the seed's own stream), :data:`SPREAD_GAP` apart."""
         B = self.team.count
         if self.team.starts is not None:
             S = np.array(self.team.starts, dtype=float)
@@ -265,13 +271,14 @@ class TeamWorld:
             rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[2])
             margin = self.config.settings("esac").barrier_margin
             cand = rng.uniform(self.bounds[:, 0] + margin, self.bounds[:, 1] - margin, (2048, self.dim))
-            cand = cand[self._free(cand, 0.5 * self.spacing)]
+            cand = cand[self._free(cand, max(0.5 * self.spacing, margin))]
             S = np.array(self.scene.start, dtype=float)[None]
-            for _ in range(1, B):
-                if not len(cand):
+            gap = max(self.spacing, SPREAD_GAP * float(np.min(self.bounds[:, 1] - self.bounds[:, 0])))
+            for p in cand:  # uniform draws, each at least `gap` from those taken
+                if len(S) == B:
                     break
-                d = np.min(np.linalg.norm(cand[:, None] - S[None], axis=2), axis=1)
-                S = np.vstack([S, cand[int(np.argmax(d))]])
+                if np.min(np.linalg.norm(S - p, axis=1)) >= gap:
+                    S = np.vstack([S, p])
         if len(S) < B or not self._free(S, 0.0).all() or (B > 1 and self._min_gap(S) < self.spacing):
             msg = f"{B} bodies do not fit apart ({self.spacing:g}) and outside every object; give other starts"
             raise ConfigError(msg, key="probes.starts")
