@@ -153,15 +153,17 @@ def test_team_world_keeps_the_world_contract(array):
     assert r.k == k and r.points.shape == (k, 2) and world.n_u == 6
 
 
-def test_spread_starts_are_free_apart_and_seeded():
+@pytest.mark.parametrize(("spread", "gap", "reach"), [("uniform", 0.15, 1.5), ("near", 0.07, 0.15 * 2**0.5)])
+def test_spread_starts_are_free_apart_and_seeded(spread, gap, reach):
     scene = load_scene("multi")
-    world = TeamWorld(scene, config_from_dict({"world": "team", "probes": {"count": 5}}))
+    world = TeamWorld(scene, config_from_dict({"world": "team", "probes": {"count": 5, "spread": spread}}))
     s0, s1 = world.starts(0), world.starts(1)
     assert np.array_equal(s0, world.starts(0)) and not np.array_equal(s0, s1)
     assert np.array_equal(s0[0], scene.start)
     assert scene.sdf(s0).min() > 0
     gaps = np.linalg.norm(s0[:, None] - s0[None], axis=2)[np.triu_indices(5, 1)]
-    assert gaps.min() >= 0.15  # spread (SPREAD_GAP), not merely apart
+    assert gaps.min() >= gap  # SPREAD_GAP, or the separation distance 0.02 + 0.05
+    assert np.linalg.norm(s0 - s0[0], axis=1).max() <= reach
 
 
 def test_short_team_run_beats_a_quality_floor_on_several_seeds(tmp_path):
@@ -184,6 +186,7 @@ def test_short_team_run_beats_a_quality_floor_on_several_seeds(tmp_path):
     [
         ({"probes": {"count": 0}}, "probes.count"),
         ({"probes": {"count": 2, "starts": [[0.1, 0.1]]}}, "probes.starts"),
+        ({"probes": {"spread": "far"}}, "probes.spread"),
         ({"array": {"offsets": "ring9"}}, "array.offsets"),
         ({"array": {"offsets": [[0.0, 0.0, 0.0, 0.0]]}}, "array.offsets"),
     ],

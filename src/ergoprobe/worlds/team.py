@@ -51,10 +51,13 @@ ARRAYS: dict[int, dict[str, tuple[tuple[float, ...], ...]]] = {
 }
 
 
-#: Spread starts: uniform draws over the free workspace at least this fraction of the
-#: workspace's smallest side apart. Farthest-point starts (the corners) were worse on the
-#: clover: the probes circled the corners' ring for 9 s before touching (docs/team.md).
+#: ``spread = "uniform"``: draws over the free workspace at least this fraction of the
+#: workspace's smallest side apart.
 SPREAD_GAP = 0.15
+#: ``spread = "near"``: draws within this fraction of the smallest side of the first body's
+#: start (per axis), the separation distance apart. Spread-out probes circle the middle of
+#: the workspace for seconds before touching an object there (docs/team.md).
+NEAR_BOX = 0.15
 
 
 @dataclass(frozen=True)
@@ -67,8 +70,10 @@ class TeamConfig:
         Number of bodies ``N``.
     starts
         ``N`` start positions, or ``None``: the first body at the scene's start, the others
-        spread over the free workspace (farthest-point choice among candidates drawn from the
-        seed).
+        drawn from the seed (its own stream) as ``spread`` says.
+    spread
+        ``"near"``: free draws near the first body (:data:`NEAR_BOX`), the separation
+        distance apart; ``"uniform"``: free draws over the workspace, :data:`SPREAD_GAP` apart.
     radius
         Radius of each body (workspace units) against the other bodies: their centres stay
         ``2 (radius + max |o_m|)`` apart. Against objects every taxel is a point, as the
@@ -80,6 +85,7 @@ class TeamConfig:
 
     count: int = 1
     starts: tuple[tuple[float, ...], ...] | None = None
+    spread: str = "near"
     radius: float = 0.01
     separation_weight: float = 500.0
     separation_margin: float = 0.05
@@ -87,6 +93,8 @@ class TeamConfig:
     def __post_init__(self) -> None:
         if isinstance(self.count, bool) or not isinstance(self.count, int) or not 1 <= self.count <= 64:
             raise ConfigError(f"must be an integer in [1, 64], got {self.count!r}", key="probes.count")
+        if self.spread not in ("near", "uniform"):
+            raise ConfigError(f"unknown spread {self.spread!r}; allowed: near, uniform", key="probes.spread")
         for name in ("radius", "separation_weight", "separation_margin"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0:
@@ -261,7 +269,7 @@ class TeamWorld:
 
     def starts(self, seed: int | None) -> Points:
         """``(B, n)`` start positions: ``probes.starts``, or the scene's start then free
-        uniform draws (from the seed's own stream), :data:`SPREAD_GAP` apart."""
+        draws from the seed's own stream (``probes.spread``)."""
         B = self.team.count
         if self.team.starts is not None:
             S = np.array(self.team.starts, dtype=float)
@@ -270,10 +278,17 @@ class TeamWorld:
         else:
             rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[2])
             margin = self.config.settings("esac").barrier_margin
-            cand = rng.uniform(self.bounds[:, 0] + margin, self.bounds[:, 1] - margin, (2048, self.dim))
-            cand = cand[self._free(cand, max(0.5 * self.spacing, margin))]
+            lo, hi = self.bounds[:, 0] + margin, self.bounds[:, 1] - margin
             S = np.array(self.scene.start, dtype=float)[None]
-            gap = max(self.spacing, SPREAD_GAP * float(np.min(self.bounds[:, 1] - self.bounds[:, 0])))
+            side = float(np.min(self.bounds[:, 1] - self.bounds[:, 0]))
+            if self.team.spread == "near":  # around the first body, as deployed from one base
+                half = NEAR_BOX * side
+                lo, hi = np.maximum(lo, S[0] - half), np.minimum(hi, S[0] + half)
+                gap = self.spacing + self.team.separation_margin
+            else:
+                gap = max(self.spacing, SPREAD_GAP * side)
+            cand = rng.uniform(lo, hi, (2048, self.dim))
+            cand = cand[self._free(cand, max(0.5 * self.spacing, margin))]
             for p in cand:  # uniform draws, each at least `gap` from those taken
                 if len(S) == B:
                     break
