@@ -235,3 +235,15 @@ def test_batched_team_step_agrees_with_one_body_at_a_time():
     for b in range(4):
         np.testing.assert_allclose(u[b], s._act_on(xb[b], rho[b]), rtol=1e-12, atol=1e-12)
         assert np.linalg.norm(u[b]) <= s.config.u_max * (1 + 1e-12)
+
+
+def test_bench_reports_the_team_step_against_one_probe():
+    from ergoprobe.bench import esac_team_case, ratios, table
+
+    res = {"esac_step_ms": {"2d_100": 0.1, "2d_100_x4": 0.3}, "esac_step_ms_reference": {"2d_100": 1.0}}
+    res["ratios"] = ratios(res)
+    assert np.isclose(res["ratios"]["esac_2d_100_x4_over_2d_100"], 3.0) and "esac_2d_100_x4" not in res["ratios"]
+    text = table(res)
+    assert "| eSAC step (ms) | 2d_100_x4 | 0.3000 |" in text
+    assert "`ratios[esac_2d_100_x4_over_2d_100]` = 3 <= 4.5: met" in text
+    assert esac_team_case(2, 5, 2, reps=3) > 0
