@@ -247,3 +247,30 @@ def test_bench_reports_the_team_step_against_one_probe():
     assert "| eSAC step (ms) | 2d_100_x4 | 0.3000 |" in text
     assert "`ratios[esac_2d_100_x4_over_2d_100]` = 3 <= 4.5: met" in text
     assert esac_team_case(2, 5, 2, reps=3) > 0
+
+
+def test_decentralized_team_of_one_is_centralized_and_others_plans_are_unknown():
+    """``share_every``: one body gives the centralized run bit for bit; with three bodies a
+    body's action no longer depends on another body's plan (its velocity), only on what was
+    shared, while the centralized step does."""
+    scene = load_scene("clover")
+    a = simulate(scene, config_from_dict({"duration": 1.0, "world": "team"}), seed=2)
+    b = simulate(scene, config_from_dict({"duration": 1.0, "world": "team", "probes": {"share_every": 0.5}}), seed=2)
+    assert np.array_equal(a.arrays["x"], b.arrays["x"]) and np.array_equal(a.arrays["u"], b.arrays["u"])
+    rng = np.random.default_rng(3)
+    bounds = np.array([[0.0, 1.0], [0.0, 1.0]])
+    basis = FourierBasis(bounds, 8)
+    phi_k = rng.normal(size=basis.shape) * 0.1
+    dyn = TeamDynamics(2, 3, np.zeros((1, 2)), radius=0.01)
+    x = np.concatenate([np.r_[p, rng.normal(size=2)] for p in ([0.2, 0.2], [0.8, 0.2], [0.5, 0.8])])
+    y = x.copy()
+    y[6:8] += 1.0  # body 1's velocity: its plan
+    for share, differs in ((0.0, True), (10.0, False)):
+        ctrl = TeamESAC(dyn, basis, dt=0.01, spacing=dyn.spacing, separation_weight=500.0, share_every=share)
+        mem = ErgodicMemory(basis)
+        mem.add(rng.uniform(0.1, 0.9, (30, 2)), 0.01)
+        ctrl.reset()
+        u_x = ctrl.act(_obs(x, mem, phi_k, basis)).reshape(3, 2)
+        ctrl.reset()
+        u_y = ctrl.act(_obs(y, mem, phi_k, basis)).reshape(3, 2)
+        assert (not np.allclose(u_x[0], u_y[0], rtol=1e-9, atol=0)) is differs, share

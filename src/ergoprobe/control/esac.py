@@ -451,5 +451,6 @@ def make_esac(dynamics: ControlAffine, basis: FourierBasis, config: RunConfig) -
             spacing=dynamics.spacing,  # type: ignore[attr-defined]
             separation_weight=team.separation_weight,
             separation_margin=team.separation_margin,
+            share_every=team.share_every,
         )
     return ESAC(dynamics, basis, config.settings("esac"), dt=config.dt)

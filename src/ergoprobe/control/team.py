@@ -39,6 +39,11 @@ class TeamESAC:
     spacing, separation_weight, separation_margin
         Bodies closer than ``D = spacing + separation_margin`` pay ``w relu(D - d)^2`` per pair
         and horizon point.
+    share_every
+        ``0``: centralized (above). ``s > 0``: decentralized (Abraham & Murphey 2018): body
+        ``b`` knows its own statistics ``S_b`` (kept here from the measured states) and the
+        others' ``S_l`` as last shared, at multiples of ``s`` seconds; its cost sees only its
+        own horizon, and the others at their current positions for the separation term.
     """
 
     def __init__(
@@ -51,6 +56,7 @@ class TeamESAC:
         spacing: float = 0.0,
         separation_weight: float = 0.0,
         separation_margin: float = 0.0,
+        share_every: float = 0.0,
     ):
         self.dynamics = dynamics
         self.basis = basis
@@ -63,10 +69,17 @@ class TeamESAC:
         self.M = self.offsets.shape[0]
         self.D = float(spacing) + float(separation_margin)
         self.w_sep = float(separation_weight)
+        self.share_every = float(share_every)
+        self._own: list[ErgodicMemory] = []
+        self._shared: list[tuple[Array, float]] = []
+        self._next_share = 0.0
 
     def reset(self, rng: np.random.Generator | None = None) -> None:
-        """Nothing to forget (the paper's mode keeps no schedule)."""
+        """Forget the bodies' own statistics (decentralized mode)."""
         self.single.reset(rng)
+        self._own = [ErgodicMemory(self.basis) for _ in range(self.B)]
+        self._shared = [(np.zeros(self.basis.shape), 0.0) for _ in range(self.B)]
+        self._next_share = 0.0
 
     def predict_positions(self, x: Vector) -> Array:
         """``(B, N, n)`` body positions on the horizon under ``u_0``."""
@@ -125,12 +138,44 @@ class TeamESAC:
         x = obs.x
         if not np.all(np.isfinite(x)):
             raise ValueError(f"eSAC got a non-finite state {x}")
-        rho, _ = self.rho0(x, obs.memory, obs.phi_k)
+        if self.share_every > 0:
+            rho = self._rho_decentralized(obs)
+        else:
+            rho, _ = self.rho0(x, obs.memory, obs.phi_k)
         s = self.single
         if self.B == 1 or s._R_inv_diag is None or s.u0.any():
             xb = x.reshape(self.B, 2 * self.n)
             return np.concatenate([s._act_on(xb[b], rho[b]) for b in range(self.B)])
         return self._act_all(rho).ravel()
+
+    def _rho_decentralized(self, obs: Observation) -> Array:
+        """``(B, 2 n)`` each body's ``rho(t_0)`` from its own statistics, the others' as last
+        shared and its own horizon only."""
+        s, n, x = self.single, self.n, obs.x
+        if not self._own:
+            self.reset()
+        pts = (x.reshape(self.B, 2 * n)[:, None, :n] + self.offsets[None]).reshape(self.B, self.M, n)
+        for b in range(self.B):  # what each body measured of itself this tick
+            self._own[b].add(pts[b], self.dt)
+        if obs.t + 1e-9 >= self._next_share:
+            self._shared = [(m.S.copy(), m.t) for m in self._own]
+            self._next_share = obs.t + self.share_every
+        pos = self.predict_positions(x)
+        here = np.repeat(pos[:, :1], self.N, axis=1)  # the others stay where they are
+        rho = np.empty((self.B, 2 * n))
+        for b in range(self.B):
+            S = self._own[b].S + sum(self._shared[j][0] for j in range(self.B) if j != b)
+            t = self._own[b].t + sum(self._shared[j][1] for j in range(self.B) if j != b)
+            mem = _Stats(S, t)
+            own = (pos[b][:, None, :] + self.offsets[None]).reshape(-1, n)
+            lx, _ = s._running_grad(own, mem, obs.phi_k, t + self.N * self.dt * self.M)  # type: ignore[arg-type]
+            lx = lx.reshape(self.N, self.M, n).sum(axis=1)
+            if self.B > 1 and self.w_sep > 0:
+                view = here.copy()
+                view[b] = pos[b]
+                lx = lx + self.separation(view)[1][b]
+            rho[b] = s._M_rho @ lx.ravel()
+        return rho
 
     def _act_all(self, rho: Array) -> Array:
         """``(B, n)`` eq. 12 for every body at once (``u_0 = 0``, diagonal ``R``: as
@@ -143,3 +188,10 @@ class TeamESAC:
             nu = np.sqrt(np.sum(u * u, axis=1))
             return u * np.where(nu > c.u_max, c.u_max / np.maximum(nu, 1e-300), 1.0)[:, None]
         return np.minimum(np.maximum(u, -c.u_max), c.u_max)
+
+
+class _Stats:
+    """``S`` and ``t`` of a time average, as :class:`ErgodicMemory` holds them."""
+
+    def __init__(self, S: Array, t: float):
+        self.S, self.t = S, t

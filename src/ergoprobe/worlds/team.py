@@ -78,6 +78,10 @@ class TeamConfig:
         Radius of each body (workspace units) against the other bodies: their centres stay
         ``2 (radius + max |o_m|)`` apart. Against objects every taxel is a point, as the
         point probe's tip (the readings are where the surface stopped it).
+    share_every
+        ``0``: centralized eSAC (each body predicts the others along their plans); ``s > 0``:
+        decentralized, each body knows the others' statistics ``c_k`` only as shared every
+        ``s`` seconds (:class:`~ergoprobe.control.team.TeamESAC`).
     separation_weight, separation_margin
         Cost ``w relu(D + margin - |p_i - p_l|)^2`` per pair in the controller (``D``: the
         non-penetration distance).
@@ -89,13 +93,14 @@ class TeamConfig:
     radius: float = 0.01
     separation_weight: float = 500.0
     separation_margin: float = 0.05
+    share_every: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.count, bool) or not isinstance(self.count, int) or not 1 <= self.count <= 64:
             raise ConfigError(f"must be an integer in [1, 64], got {self.count!r}", key="probes.count")
         if self.spread not in ("near", "uniform"):
             raise ConfigError(f"unknown spread {self.spread!r}; allowed: near, uniform", key="probes.spread")
-        for name in ("radius", "separation_weight", "separation_margin"):
+        for name in ("radius", "separation_weight", "separation_margin", "share_every"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0:
                 raise ConfigError(f"must be a number >= 0, got {v!r}", key=f"probes.{name}")
