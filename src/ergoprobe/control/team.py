@@ -97,9 +97,12 @@ class TeamESAC:
         """Separation cost ``sum_j sum_{b<l} w relu(D - |p_b - p_l|)^2`` and its gradient
         ``(B, N, n)`` at the body positions ``pos`` ``(B, N, n)``."""
         r = pos[:, None] - pos[None]  # (B, B, N, n): p_b - p_l
-        d = np.sqrt(np.einsum("blji,blji->blj", r, r))
+        d2 = np.einsum("blji,blji->blj", r, r)
+        d2[np.arange(self.B), np.arange(self.B)] = np.inf  # no body repels itself
+        if not (d2 < self.D * self.D).any():  # the usual case: every pair apart
+            return 0.0, np.zeros_like(pos)
+        d = np.sqrt(d2)
         gap = np.maximum(self.D - d, 0.0)
-        gap[np.arange(self.B), np.arange(self.B)] = 0.0
         val = 0.5 * self.w_sep * float(np.sum(gap * gap))  # each pair counted twice
         # d/dp_b w (D - d)^2 = -2 w (D - d) (p_b - p_l) / d
         coef = -2.0 * self.w_sep * gap / np.maximum(d, 1e-12)
