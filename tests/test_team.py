@@ -274,3 +274,27 @@ def test_decentralized_team_of_one_is_centralized_and_others_plans_are_unknown()
         ctrl.reset()
         u_y = ctrl.act(_obs(y, mem, phi_k, basis)).reshape(3, 2)
         assert (not np.allclose(u_x[0], u_y[0], rtol=1e-9, atol=0)) is differs, share
+
+
+def test_time_to_goal_is_the_first_snapshot_at_or_above_it():
+    from ergoprobe.experiments.team import time_to
+
+    t = np.array([0.0, 0.5, 1.0, 1.5])
+    assert time_to(t, np.array([0.1, 0.89, 0.9, 0.95]), 0.9) == 1.0
+    assert time_to(t, np.array([0.1, 0.2, 0.3, 0.4]), 0.9) == float("inf")
+
+
+def test_reproduce_team_quick(tmp_path):
+    """``ergoprobe reproduce team --quick``: its figure, and numbers that are its runs'."""
+    from ergoprobe.experiments.team import QUICK_GOAL, time_to
+    from ergoprobe.record import RunResult
+
+    out = tmp_path / "rep"
+    assert main(["reproduce", "team", "--quick", "--jobs", "1", "--out", str(out), "--quiet"]) == 0
+    assert (out / "fig_team.png").stat().st_size > 0
+    res = json.loads((out / "results" / "team.json").read_text())
+    rows = res["numbers"]["variants"]
+    assert set(rows) == {"clover-team-x1", "clover-team-x2", "clover-team-x2-decentral"}
+    a = RunResult.load(out / "runs" / "clover-team-x2-0").arrays
+    assert rows["clover-team-x2"]["times"] == [time_to(a["snap_t"], a["snap_iou"], QUICK_GOAL)]
+    assert rows["clover-team-x2"]["sensing_points"] == 2 and len(res["claims"]) == 1

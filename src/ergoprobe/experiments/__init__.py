@@ -36,6 +36,7 @@ EXPERIMENTS: dict[str, str] = {
     "gp_svm": "ergoprobe.experiments.fig_gp_svm",
     "torus": "ergoprobe.experiments.torus",
     "baxter": "ergoprobe.experiments.baxter",
+    "team": "ergoprobe.experiments.team",
 }
 
 
