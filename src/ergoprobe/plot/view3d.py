@@ -19,7 +19,7 @@ from scipy.ndimage import zoom
 
 from ergoprobe.errors import ConfigError
 from ergoprobe.grid import Grid
-from ergoprobe.plot.common import CMAP, EST, TRAJ, TRUE, plt, scene_of
+from ergoprobe.plot.common import CMAP, EST, TRUE, body_colour, body_paths, plt, scene_of
 from ergoprobe.record import RunResult, atomic_write_bytes
 from ergoprobe.world.mesh import Mesh
 from ergoprobe.world.scene import Scene
@@ -214,7 +214,6 @@ def plot_view3d(result: RunResult, path: str | Path | None = None):
     a = result.arrays
     field, grid = estimate_field(result)
     mask = np.asarray(a["est_mask"], dtype=bool)
-    pos = a["x"][:, :3]
     contacts = a["sample_pos"][a["y"] == 1]
     true_s = true_surface(scene, cells=48)
     surf = surface_field(result)[0]
@@ -226,8 +225,9 @@ def plot_view3d(result: RunResult, path: str | Path | None = None):
     gs = fig.add_gridspec(2, 3, height_ratios=[1.15, 1])
     ax = fig.add_subplot(gs[0, 0], projection="3d")
     _draw_surface(ax, true_s, color=TRUE, alpha=0.35, linewidth=0)
-    ax.plot(pos[:, 0], pos[:, 1], pos[:, 2], color=TRAJ, lw=0.6)
-    ax.plot(*pos[0], "s", color=TRAJ, mec="k", ms=6)
+    for b, track in enumerate(body_paths(a["x"], result.config.get("run", {}), 3)):  # a team: every probe
+        ax.plot(track[:, 0], track[:, 1], track[:, 2], color=body_colour(b), lw=0.6)
+        ax.plot(*track[0], "s", color=body_colour(b), mec="k", ms=6)
     _style3d(ax, scene, "trajectory (magenta) and true surface (green)")
     ax = fig.add_subplot(gs[0, 1], projection="3d")
     _draw_surface(ax, est_s, color=EST_3D, alpha=0.7, linewidth=0, shade=True)
@@ -330,18 +330,19 @@ def figure_html(result: RunResult, max_points: int = 20000) -> Any:
     est_s = estimate_surface(result)
     if est_s is not None:
         traces.append(_mesh3d(go, est_s, "estimate", "darkorange", 0.6))
-    pos = a["x"][:, :3]
-    stride = max(1, len(pos) // max_points)
-    traces.append(
-        go.Scatter3d(
-            x=pos[::stride, 0],
-            y=pos[::stride, 1],
-            z=pos[::stride, 2],
-            mode="lines",
-            line={"color": "magenta", "width": 3},
-            name="trajectory",
+    paths = body_paths(a["x"], result.config.get("run", {}), 3)  # a team: one trace per probe
+    stride = max(1, len(paths[0]) * len(paths) // max_points)
+    for b, pos in enumerate(paths):
+        traces.append(
+            go.Scatter3d(
+                x=pos[::stride, 0],
+                y=pos[::stride, 1],
+                z=pos[::stride, 2],
+                mode="lines",
+                line={"color": "magenta" if b == 0 else body_colour(b).removeprefix("tab:"), "width": 3},
+                name="trajectory" if len(paths) == 1 else f"probe {b}",
+            )
         )
-    )
     c = a["sample_pos"][a["y"] == 1]
     if len(c):
         traces.append(
