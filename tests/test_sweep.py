@@ -59,7 +59,7 @@ def _metric_rows(out: Path) -> list[dict[str, str]]:
         ({"samples": 3}, "samples", "needs random"),
         ({"seeds": [1, 1]}, "seeds", "distinct"),
         ({"scenes": ["nowhere"]}, "scenes", "unknown scene 'nowhere'"),
-        ({"base": {"K": 1}}, "K", "integer >= 2"),
+        ({"base": {"K": 1}}, "K", "must be >= 2"),
     ],
 )
 def test_bad_specs_are_one_line_errors_naming_the_key(change, key, words):
