@@ -148,7 +148,7 @@ def test_sweep_rows_resume_growth_failures_and_refusal(tmp_path, capsys):
     rows2 = read_results(out)
     bad = [r for r in rows2 if r["status"] == "failed"]
     assert len(rows2) == 16 and len(bad) == 4 and {r["esac.T"] for r in bad} == {"-1.0"}
-    assert all("'esac.T': must be positive, got -1.0" in r["error"] and r["iou"] == "" for r in bad)
+    assert all("'esac.T': must be > 0" in r["error"] and r["iou"] == "" for r in bad)
     assert [r for r in rows2 if r["status"] == "ok"] == rows
     # a different spec is refused in one line
     other = _write(tmp_path, {**SPEC, "duration": 0.7}, "other.yaml")

@@ -402,7 +402,14 @@ def check_value(value: Any, annotation: str, key: str, r: Rule | None = None) ->
         return
     tuples = [k for k in kinds if k.startswith("tuple[")]
     if isinstance(value, list | tuple) and tuples:
-        inner = tuples[0][len("tuple[") : -1].split(",")
+        body = tuples[0][len("tuple[") : -1]
+        if body.startswith("tuple["):  # a list of lists of numbers (e.g. offsets, starts)
+            if not value or len(value) > MAX_LIST:
+                raise ConfigError(f"must be a non-empty list of at most {MAX_LIST} lists, got {short(value)}", key=key)
+            for row in value:
+                check_value(row, body[: body.rindex("]") + 1], key, r)
+            return
+        inner = body.split(",")
         _numbers(value, None if inner[-1].strip() == "..." else len(inner), key)
         return
     if "float" in kinds or "int" in kinds:
