@@ -380,12 +380,13 @@ class Explorer:
         try:
             self.estimator.partial_fit(X, y)
             box["refresh"] = self._refreshed(surface_tg)
-        except BaseException as exc:  # re-raised in the loop's thread by _wait
+        except BaseException as exc:  # re-raised in the loop's thread by settle
             box["error"] = exc
         box["ms"] = (time.perf_counter() - t_e) * 1e3
 
-    def _wait(self) -> None:
-        """Finish an update running beside the loop: its estimate becomes the current one."""
+    def settle(self) -> None:
+        """Finish an update running beside the loop, if any: its estimate becomes the
+        current one (what a run's end does before reading the estimator)."""
         if self._job is None:
             return
         worker, box, t_up = self._job
@@ -398,14 +399,9 @@ class Explorer:
         self.update_ms.append(box["ms"])
         self.update_t.append(t_up)
 
-    def settle(self) -> None:
-        """Finish an update running beside the loop, if any: its estimate becomes the
-        current one (what a run's end does before reading the estimator)."""
-        self._wait()
-
     def _apply(self) -> None:
         """The finished update steers from now on (target, ``phi_k``)."""
-        self._wait()
+        self.settle()
         if self._unsteered is not None:
             self._steer(self._unsteered)
             self._unsteered = None
@@ -436,7 +432,7 @@ class Explorer:
 
     def __getstate__(self) -> dict[str, Any]:
         """Picklable: an update running beside the loop is finished first."""
-        self._wait()
+        self.settle()
         return self.__dict__.copy()
 
     def _level(self, proba: GridValues, surface_counts: Array, mode: str | float) -> float:
@@ -492,7 +488,7 @@ class Explorer:
         """The current estimate on ``grid`` (the target grid if ``None``, as of the last
         update), under the level rule ``mode`` (``"contacts"``, ``"surface"`` or a posterior
         level; this run's ``estimate_level`` if ``None``)."""
-        self._wait()  # an update running beside the loop: its estimate is the current one
+        self.settle()  # an update running beside the loop: its estimate is the current one
         fitted = bool(self.estimator.fitted_)
         if mode == "auto":
             mode = auto_level_of(self.estimator)

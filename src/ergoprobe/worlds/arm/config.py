@@ -5,28 +5,13 @@ detector. Plain data; nothing here imports MuJoCo.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
-
-import numpy as np
+from dataclasses import dataclass, field
 
 from ergoprobe.errors import ConfigError
+from ergoprobe.validate import check_instance, rule
 
-_POSITIVE = (
-    "workspace",
-    "prism_height",
-    "probe_length",
-    "tip_radius",
-    "tip_height",
-    "physics_dt",
-    "control_rate",
-    "model_rate",
-    "observer_gain",
-    "force_on",
-    "force_off",
-    "force_limit",
-    "baseline_tau",
-)
-_NONNEGATIVE = ("joint_noise", "velocity_noise", "torque_noise", "encoder_bias", "backoff_time", "backoff_speed")
+#: ``metadata`` of a field that must be positive, and of one that must be at least 0.
+_POS, _NONNEG = rule(gt=0), rule(ge=0)
 
 
 @dataclass(frozen=True)
@@ -87,67 +72,40 @@ class ArmConfig:
         ``False`` turns every sensing error off (an ideal arm).
     """
 
-    workspace: float = 0.4
+    workspace: float = field(default=0.4, metadata=_POS)
     center: tuple[float, float] = (0.52, 0.0)
     table_z: float = -0.15
-    tip_height: float = 0.05
-    prism_height: float = 0.1
-    probe_length: float = 0.15
-    tip_radius: float = 0.005
-    physics_dt: float = 0.001
-    control_rate: float = 500.0
-    model_rate: float = 100.0
-    joint_noise: float = 2e-4
-    velocity_noise: float = 2e-3
-    torque_noise: float = 0.2
-    encoder_bias: float = 2e-3
-    observer_gain: float = 60.0
-    force_on: float = 2.0
-    force_off: float = 1.0
-    force_limit: float = 8.0
-    backoff_time: float = 0.06
-    backoff_speed: float = 0.04
-    baseline_tau: float = 5.0
+    tip_height: float = field(default=0.05, metadata=_POS)
+    prism_height: float = field(default=0.1, metadata=_POS)
+    probe_length: float = field(default=0.15, metadata=_POS)
+    tip_radius: float = field(default=0.005, metadata=_POS)
+    physics_dt: float = field(default=0.001, metadata=rule(gt=0, le=0.005))
+    control_rate: float = field(default=500.0, metadata=_POS)
+    model_rate: float = field(default=100.0, metadata=_POS)
+    joint_noise: float = field(default=2e-4, metadata=_NONNEG)
+    velocity_noise: float = field(default=2e-3, metadata=_NONNEG)
+    torque_noise: float = field(default=0.2, metadata=_NONNEG)
+    encoder_bias: float = field(default=2e-3, metadata=_NONNEG)
+    observer_gain: float = field(default=60.0, metadata=_POS)
+    force_on: float = field(default=2.0, metadata=_POS)
+    force_off: float = field(default=1.0, metadata=_POS)
+    force_limit: float = field(default=8.0, metadata=_POS)
+    backoff_time: float = field(default=0.06, metadata=_NONNEG)
+    backoff_speed: float = field(default=0.04, metadata=_NONNEG)
+    baseline_tau: float = field(default=5.0, metadata=_POS)
     noise: bool = True
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.name in _POSITIVE + _NONNEGATIVE + ("table_z",):
-                if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
-                    raise ConfigError(f"must be a finite number, got {v!r}", key=f"arm.{f.name}")
-        for name in _POSITIVE:
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"must be positive, got {getattr(self, name)!r}", key=f"arm.{name}")
-        for name in _NONNEGATIVE:
-            if getattr(self, name) < 0:
-                raise ConfigError(f"must be >= 0, got {getattr(self, name)!r}", key=f"arm.{name}")
-        c = self.center
-        if not (isinstance(c, tuple | list) and len(c) == 2 and all(_finite(x) for x in c)):
-            raise ConfigError(f"must be two numbers [x, y], got {c!r}", key="arm.center")
-        object.__setattr__(self, "center", (float(c[0]), float(c[1])))
-        if not isinstance(self.noise, bool):
-            raise ConfigError(f"must be true or false, got {self.noise!r}", key="arm.noise")
+        check_instance(self, "arm.")  # types, finite numbers, the ranges declared on the fields
+        object.__setattr__(self, "center", (float(self.center[0]), float(self.center[1])))
         if self.force_off >= self.force_on:
             raise ConfigError(
                 f"must be below arm.force_on = {self.force_on}, got {self.force_off}", key="arm.force_off"
             )
         if self.tip_height + self.tip_radius >= self.prism_height:
             raise ConfigError("the tip must pass below the prisms' tops", key="arm.tip_height")
-        if self.physics_dt > 0.005:
-            raise ConfigError(f"must be at most 0.005 s, got {self.physics_dt}", key="arm.physics_dt")
-        per = 1.0 / (self.control_rate * self.physics_dt)
-        if per < 1 - 1e-9 or abs(per - round(per)) > 1e-6:
-            raise ConfigError(
-                f"must divide 1 / arm.physics_dt = {1 / self.physics_dt:g} Hz, got {self.control_rate}",
-                key="arm.control_rate",
-            )
-        per = self.control_rate / self.model_rate
-        if per < 1 - 1e-9 or abs(per - round(per)) > 1e-6:
-            raise ConfigError(
-                f"must divide arm.control_rate = {self.control_rate:g} Hz, got {self.model_rate}",
-                key="arm.model_rate",
-            )
+        _divides(1.0 / self.physics_dt, self.control_rate, "arm.control_rate", "1 / arm.physics_dt")
+        _divides(self.control_rate, self.model_rate, "arm.model_rate", "arm.control_rate")
 
     @property
     def tip_z(self) -> float:
@@ -155,5 +113,8 @@ class ArmConfig:
         return self.table_z + self.tip_height
 
 
-def _finite(x: object) -> bool:
-    return not isinstance(x, bool) and isinstance(x, int | float) and bool(np.isfinite(x))
+def _divides(whole: float, rate: float, key: str, name: str) -> None:
+    """``rate`` (Hz) must divide ``whole`` (Hz, named ``name``) a whole number of times."""
+    per = whole / rate
+    if per < 1 - 1e-9 or abs(per - round(per)) > 1e-6:
+        raise ConfigError(f"must divide {name} = {whole:g} Hz, got {rate:g}", key=key)

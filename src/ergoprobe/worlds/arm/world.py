@@ -55,10 +55,8 @@ class ModelState:
     M : (7, 7) mass matrix.  c : (7,) bias torques (Coriolis, gravity, joint damping).
     J : (6, 7) tip Jacobian, position rows first.  MinvJt : (7, 6) ``M^-1 J^T``.
     p : (3,) tip position.  R : (3, 3) flange orientation.
-    MJ : (13, 7) ``[M; J]`` (``M`` and ``J`` are views of it).
     """
 
-    MJ: Array
     M: Array
     c: Vector
     J: Array
@@ -77,8 +75,8 @@ class RobotModel:
         self.tip = model.site("tip").id
         self.flange = model.site("flange").id
         self.damping = np.asarray(model.dof_damping)
-        self._MJ = np.zeros((model.nv + 6, model.nv))
-        self._M, self._jac = self._MJ[: model.nv], self._MJ[model.nv :]
+        self._M = np.zeros((model.nv, model.nv))
+        self._jac = np.zeros((6, model.nv))
         self._c = np.zeros(model.nv)
         self._MinvJ = np.zeros((6, model.nv))
 
@@ -103,7 +101,7 @@ class RobotModel:
         mj.mj_solveM(m, d, self._MinvJ, self._jac)  # rows: M^-1 J_i, with MuJoCo's factorisation
         c = self._c + self.damping * qd
         R = d.site_xmat[self.flange].reshape(3, 3)
-        return ModelState(self._MJ, self._M, c, self._jac, self._MinvJ.T, d.site_xpos[self.tip], R)
+        return ModelState(self._M, c, self._jac, self._MinvJ.T, d.site_xpos[self.tip], R)
 
     def pose(self, q: Vector) -> tuple[Vector, Array, Array]:
         """Tip position ``(3,)``, flange orientation ``(3, 3)`` and tip Jacobian ``(6, 7)`` at ``q``."""
