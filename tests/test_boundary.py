@@ -166,16 +166,21 @@ def test_the_algorithm_never_reads_the_truth():
 
 
 def test_explorer_on_its_own_follows_simulate():
-    """Driving World and Explorer by hand reproduces ``simulate`` exactly."""
+    """Driving World and Explorer by hand reproduces ``simulate`` exactly, with BLAS on the
+    run's ``threads`` as ``simulate`` has it (a product's bits can depend on the number of
+    threads)."""
+    from threadpoolctl import threadpool_limits
+
     scene, cfg = ep.load_scene("triangle"), ep.RunConfig(duration=3.0)
     ref = ep.simulate(scene, cfg, seed=5)
     world = PointProbe(scene, cfg)
     explorer = ep.Explorer(world.bounds, cfg, seed=5)
     reading, us = world.reset(5), []
-    for _ in range(cfg.steps):
-        explorer.observe(reading)
-        us.append(explorer.act())
-        reading = world.step(us[-1])
+    with threadpool_limits(limits=cfg.threads, user_api="blas"):
+        for _ in range(cfg.steps):
+            explorer.observe(reading)
+            us.append(explorer.act())
+            reading = world.step(us[-1])
     np.testing.assert_array_equal(np.array(us), ref.arrays["u"])
     np.testing.assert_array_equal(explorer.estimate(ep.Grid.regular(scene.bounds, 200)).mask, ref.arrays["est_mask"])
 

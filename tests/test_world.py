@@ -432,6 +432,54 @@ def test_contact_stops_at_surface_and_slides():
         ContactModel(sc, walls=True, restitution=1.5)
 
 
+@pytest.mark.parametrize(("name", "restitution"), [("circle", 0.8), ("circle", 0.0), ("torus", 0.8)])
+def test_a_probe_pushed_against_a_surface_slides_along_it(name, restitution):
+    """A probe resting on a convex surface, moving along it and pushed into it, slides: it
+    never enters the object and never stays at its first impact point (a bouncing contact
+    once ended every such step at its start, and the probe froze there)."""
+    sc = BUILTIN_SCENES[name]
+    cm = ContactModel(sc, walls=True, restitution=restitution)
+    obj = sc.objects[0]
+    centre = np.asarray(obj.center, dtype=float)
+    outward = np.zeros(sc.dim)
+    outward[1] = 1.0
+    radius = obj.radius if name == "circle" else obj.major_radius + obj.minor_radius
+    p = centre + radius * outward
+    tangent = np.zeros(sc.dim)
+    tangent[0] = 1.0
+    v, dt = 0.5 * tangent, 0.01
+    u = -5.0 * outward  # the controller keeps pushing into the surface
+    start, contacts = p.copy(), 0
+    for _ in range(20):
+        res = cm.resolve(p, p + v * dt + 0.5 * u * dt**2, v + u * dt, phi_old=cm.phi(p))
+        assert cm.phi(res.p) >= -1e-9
+        contacts += res.contact
+        p, v = res.p, res.v
+    assert contacts >= 3
+    # at least half the free motion along the surface survives: 20 steps at 0.5 -> 0.1
+    assert float(np.linalg.norm(p - start)) > 0.05
+
+
+def test_a_probe_resting_on_the_torus_keeps_sliding_under_a_bouncing_contact():
+    """The state where a torus run once froze for 13 s: on the outer surface, moving along it
+    at 0.7, pushed into it. Every step's crossing lay at its start, and a bouncing contact
+    (restitution 0.8) ended each step at its impact point: the probe moved 1e-13 in 20 steps."""
+    from ergoprobe.dynamics import DoubleIntegrator
+
+    cm = ContactModel(BUILTIN_SCENES["torus"], walls=True, restitution=0.8)
+    x = np.array([0.44508880274439394, 0.8407048752731119, 0.5309144457662324,
+                  0.6809401929919019, 0.18003343936780647, -0.1286066076974493])  # fmt: skip
+    us = [np.array([-0.09213653458547452, -5.741824158995396, -1.7386679344174347]),
+          np.array([1.8904731743358714, -5.363318624358383, -1.9133542564634882])]  # fmt: skip
+    di, p0 = DoubleIntegrator(3), x[:3].copy()
+    for k in range(20):
+        x_new = di.step(x, us[k % 2], 0.01)
+        res = cm.resolve(x[:3], x_new[:3], x_new[3:], phi_old=cm.phi(x[:3]))
+        assert cm.phi(res.p) >= -1e-9
+        x = np.concatenate([res.p, res.v])
+    assert float(np.linalg.norm(x[:3] - p0)) > 0.05
+
+
 @pytest.mark.parametrize("name", ["circle", "sine", "torus"])
 def test_wall_clamp_keeps_positions_in_bounds(name):
     sc = BUILTIN_SCENES[name]

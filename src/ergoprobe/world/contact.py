@@ -15,6 +15,11 @@ import numpy as np
 from ergoprobe._types import Vector
 from ergoprobe.world.scene import Scene
 
+#: A slid step ends this close outside the surface (``0 <= phi <= SURFACE_BAND``).
+SURFACE_BAND = 1e-12
+#: A step whose crossing lies within this distance of its start began on the surface.
+RESTING_GAP = 1e-9
+
 
 @dataclass(frozen=True)
 class ContactResult:
@@ -153,14 +158,21 @@ class ContactModel:
         p_s = p_c + rest - np.dot(rest, n) * n
         for _ in range(4):
             ph = self.phi(p_s)
-            if 0.0 <= ph <= 1e-12:
+            if 0.0 <= ph <= SURFACE_BAND:
                 break
-            p_s = p_s - ph * self.normal(p_s)
+            # from inside, aim at the middle of the band: a projection onto phi = 0 itself
+            # lands on either side by round-off, and a point left inside would be dropped
+            # below for the impact point, freezing a probe that slides along the surface
+            p_s = p_s - (ph - (0.0 if ph > 0.0 else 0.5 * SURFACE_BAND)) * self.normal(p_s)
         if self.walls:
             p_s = np.clip(p_s, self._lo, self._hi)
         p_out = p_s if self.phi(p_s) >= 0.0 else p_c
-        if self.restitution > 0.0:
-            p_out = p_c  # a bouncing contact ends at the impact point
+        # a bouncing contact ends at the impact point; a step that starts on the surface is a
+        # resting contact (the probe pushed against it) and slides, else a probe pushed into
+        # a surface would stay at its first impact point however fast it moves along it
+        resting = lo * float(np.sqrt(d @ d)) <= RESTING_GAP
+        if self.restitution > 0.0 and not resting:
+            p_out = p_c
         # remove (or reflect, with restitution) the inward normal velocity
         vn = float(np.dot(v, n))
         if vn < 0.0:
