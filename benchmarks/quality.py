@@ -10,12 +10,15 @@ a table and writes JSON. Runs are saved under ``--out`` and reused on a second c
     python benchmarks/quality.py --variant k15 '{"K": 15}' --seeds 20 --jobs 2
     python benchmarks/quality.py --shapes clover --errors docs/img   # + where each start errs
     python benchmarks/quality.py --shapes held-out                 # the held-out shapes
+    python benchmarks/quality.py --shapes tuned-3d,held-out-3d --duration 40 --seeds 5   # 3D
     python benchmarks/quality.py --scheduler tcp://HOST:8786       # the runs on a Dask cluster
 
 Each variant is a name and a JSON mapping of ``RunConfig`` keys laid over the defaults.
 ``--shapes`` takes built-in scene names and the names of :data:`HELD_OUT`, shapes made for
 judging settings that were tuned on the paper's shapes: no setting is ever tuned on them.
-``paper`` and ``held-out`` name the two sets. ``--noisy`` adds the noisy sweep of
+``paper`` and ``held-out`` name the two 2D sets; ``tuned-3d`` (the torus, which the 3D
+settings were tuned on) and ``held-out-3d`` (:data:`HELD_OUT_3D`, meshes need trimesh) the
+3D ones. ``--noisy`` adds the noisy sweep of
 ``ergoprobe reproduce`` (3 % flips, position noise 0.02) or ``--sensing robot`` to every
 variant: each variant is run under both, instead of clean.
 """
@@ -73,18 +76,69 @@ def _held_out() -> dict[str, Scene]:
 
 
 HELD_OUT = _held_out()
-SETS = {"paper": SHAPES, "held-out": tuple(HELD_OUT)}
+#: 3D solids never tuned on (the 3D settings were tuned on the torus alone): made from
+#: trimesh's primitives, rotated off the axes, plus analytic ones and a two-object scene.
+HELD_OUT_3D = ("ball", "box3", "capsule", "cylinder", "annulus", "pair3")
+SETS = {"paper": SHAPES, "held-out": tuple(HELD_OUT), "tuned-3d": ("torus",), "held-out-3d": HELD_OUT_3D}
 
 
-def scene_of(shape: str) -> Scene:
+def _rotated(tm, degrees: tuple[float, float, float]):
+    """``tm`` rotated by ``degrees`` about x, y and z in turn, about its centroid."""
+    from trimesh.transformations import euler_matrix
+
+    tm = tm.copy()
+    tm.apply_translation(-tm.centroid)
+    tm.apply_transform(euler_matrix(*np.radians(degrees), axes="sxyz"))
+    return tm
+
+
+def _mesh_solids() -> dict:
+    """The trimesh solids of :data:`HELD_OUT_3D` (unit-workspace sizes, centred at 0)."""
+    import trimesh
+
+    c = trimesh.creation
+    return {
+        "box3": _rotated(c.box(extents=(0.34, 0.24, 0.16)), (25.0, -20.0, 35.0)),
+        "capsule": _rotated(c.capsule(height=0.3, radius=0.09, count=(24, 24)), (60.0, 0.0, 30.0)),
+        "cylinder": _rotated(c.cylinder(radius=0.13, height=0.22, sections=48), (35.0, 40.0, 0.0)),
+        "annulus": _rotated(c.annulus(r_min=0.09, r_max=0.2, height=0.12, sections=64), (0.0, 30.0, 20.0)),
+    }
+
+
+def held_out_3d(shape: str, mesh_dir: Path) -> Scene:
+    """A scene of :data:`HELD_OUT_3D` in the unit cube, start (0.1, 0.1, 0.1); its mesh is
+    written to ``mesh_dir`` (STL) the first time, so that the runs' scene files name it."""
+    from ergoprobe.world.mesh import load_mesh
+    from ergoprobe.world.shapes import Sphere
+
+    start, b, mid = np.full(3, 0.1), np.array([[0.0, 1.0]] * 3), np.full(3, 0.5)
+    if shape == "ball":
+        objs: tuple = (Sphere(mid, 0.17),)
+    elif shape == "pair3":
+        box = Box(np.array([0.67, 0.63, 0.5]), np.array([0.2, 0.18, 0.26]))
+        objs = (Sphere(np.array([0.32, 0.35, 0.5]), 0.12), box)
+    else:
+        path = mesh_dir / f"{shape}.stl"
+        if not path.is_file():
+            mesh_dir.mkdir(parents=True, exist_ok=True)
+            _mesh_solids()[shape].export(str(path))
+        objs = (load_mesh(path, translate=mid),)
+    return Scene(b, objs, start, f"held-out {shape}", "held out from tuning (3D)")
+
+
+def scene_of(shape: str, mesh_dir: Path = Path("runs/quality/meshes")) -> Scene:
     """A held-out shape by name, else a built-in scene."""
+    if shape in HELD_OUT_3D:
+        return held_out_3d(shape, mesh_dir)
     return HELD_OUT[shape] if shape in HELD_OUT else load_scene(shape)
 
 
-def specs_for(name: str, changes: dict, shape: str, seeds: int, duration: float) -> tuple[RunSpec, list[RunSpec]]:
+def specs_for(
+    name: str, changes: dict, shape: str, seeds: int, duration: float, mesh_dir: Path
+) -> tuple[RunSpec, list[RunSpec]]:
     """The default-start run and the random-start runs of one variant and shape."""
     cfg = config_from_dict({"duration": duration, **changes}, source=f"variant {name}")
-    scene = scene_of(shape)
+    scene = scene_of(shape, mesh_dir)
     own = RunSpec(f"{name}-{shape}-own", scene, cfg, 0)
     return own, [RunSpec(f"{name}-{shape}-rs", random_start(scene, s), cfg, s) for s in range(seeds)]
 
@@ -162,7 +216,9 @@ def main(argv: list[str] | None = None) -> int:
         variants = {f"{v}+{k}" if k else v: {**ch, **nz} for v, ch in variants.items() for k, nz in NOISY.items()}
     shapes = [x for s in a.shapes.split(",") for x in SETS.get(s, (s,))]
     t0 = time.perf_counter()
-    plan = {(v, s): specs_for(v, ch, s, a.seeds, a.duration) for v, ch in variants.items() for s in shapes}
+    plan = {
+        (v, s): specs_for(v, ch, s, a.seeds, a.duration, a.out / "meshes") for v, ch in variants.items() for s in shapes
+    }
     execute([x for own, rs in plan.values() for x in (own, *rs)], a.out, ex, verbose=False)
     results: dict = {"seeds": a.seeds, "duration": a.duration, "variants": variants, "shapes": {}}
     print(
