@@ -89,6 +89,12 @@ class RunConfig:
         them, outward by 1.5 ``position_sd`` (:func:`ergoprobe.estimate.base.through_contacts`).
     level_width
         Kernel width of the ``"surface"`` rule's weights; ``None``: half the SVM kernel width.
+    tangent_width
+        ``"surface"`` rule on exact positions (``position_sd == 0`` and a world without an
+        unknown position bias): the reported boundary is then laid on the tangent lines
+        (planes) of the surface contacts, with this kernel width in workspace units
+        (:func:`ergoprobe.estimate.base.through_tangents`); 0 turns it off. Only the
+        reported estimate changes, not the path.
     snapshot_every
         Seconds between saved estimate snapshots.
     threads
@@ -145,6 +151,7 @@ class RunConfig:
     gate_contacts: bool = True
     estimate_level: str | float = "auto"
     level_width: float | None = field(default=None, metadata=rule(gt=0))
+    tangent_width: float = field(default=0.01, metadata=rule(ge=0, le=1))
     threads: int = field(default=1, metadata=rule(ge=1, le=1024))
     estimator_lag: float = 0.0
     baselines: BaselineConfig = field(default_factory=BaselineConfig)

@@ -31,6 +31,7 @@ from ergoprobe.estimate.base import (
     reach_of,
     shape_mask,
     through_contacts,
+    through_tangents,
     within_reach,
 )
 from ergoprobe.estimate.target import ContactDensity, posterior_target
@@ -78,6 +79,10 @@ SURFACE_CLIP = 0.05
 #: lie inside it as often as outside, and the posterior's boundary recedes behind them.
 #: Measured on the noisy sweep's circle, square and triangle (docs/estimation.md).
 FAR_SHIFT = 1.5
+#: ``tangent_width > 0``: weight of the estimate's own boundary against the surface contacts'
+#: tangent lines (:func:`~ergoprobe.estimate.base.through_tangents`), in contacts at zero
+#: distance: a hundredth, so that within about two widths of a contact its line decides.
+TANGENT_PRIOR = 0.01
 
 
 def level_mode(config: RunConfig, estimator: Estimator) -> str | float:
@@ -155,6 +160,12 @@ class Explorer:
         Seed of the controller's generator (apart from any world's).
     controlled
         ``False`` builds no controller (offline estimation: :meth:`act` is unavailable).
+    probe_radius
+        Radius of the sensing tip whose centre the readings give (workspace units).
+    exact_positions
+        Whether the measured positions carry no error beyond ``config.position_sd`` (a
+        world's ``exact_positions``; the arm's encoders have a bias it does not know): the
+        tangent-line step of the reported estimate (``config.tangent_width``) needs them.
     """
 
     def __init__(
@@ -171,12 +182,14 @@ class Explorer:
         seed: int | None = 0,
         controlled: bool = True,
         probe_radius: float = 0.0,
+        exact_positions: bool = True,
     ):
         self.bounds = as_bounds(bounds)
         #: radius of the sensing tip (workspace units): readings are taken at the tip's
         #: centre, so the posterior describes the objects grown by it, and the reported
         #: solid is shrunk by it (:func:`erode`)
         self.probe_radius = float(probe_radius)
+        self.exact_positions = bool(exact_positions)
         self.config = config = config or RunConfig()
         self.dim = n = self.bounds.shape[0]
         self.dt = float(dt if dt is not None else config.dt)
@@ -217,6 +230,7 @@ class Explorer:
         self._fed_X: list[Points] = []
         self._fed_y: list[np.ndarray] = []
         self._surface: list[Vector] = []
+        self._surface_n: list[Vector] = []  # outward normal at each surface contact (NaN: unknown)
         self._surface_tg = np.zeros(tg.size)  # surface contacts per target cell
         self._seen_tg = np.zeros(tg.size)  # every sample the estimator received, per target cell
         self.n_gated = 0
@@ -309,8 +323,8 @@ class Explorer:
     def _take_point(self, reading: Reading, i: int) -> None:
         """One sensing point: the blocked-motion sample, then the reading itself."""
         p, y, blocked = reading.points[i], int(reading.labels[i]), bool(reading.blocked[i])
+        inward = self._inward(reading, i) if blocked else None
         if blocked and self.blocked_depth > 0:
-            inward = self._inward(reading, i)
             if inward is not None:
                 # the probe was stopped: the space just behind the surface it pushed against
                 # is solid (along the inward normal where it is measured, else against the
@@ -326,6 +340,7 @@ class Explorer:
             self._pending_y.append(y)
         if y == 1 and blocked:
             self._surface.append(p)
+            self._surface_n.append(np.full(self.dim, np.nan) if inward is None else -inward)
             self._surface_tg[self.grid.cell_index(p[None])[0]] += 1.0
 
     def _inward(self, reading: Reading, i: int) -> Vector | None:
@@ -458,6 +473,17 @@ class Explorer:
         sd = cfg.position_sd
         return through_contacts(solid, surface_counts, grid, width, max(SURFACE_CLIP, 3.0 * sd), FAR_SHIFT * sd)
 
+    def _onto_tangents(self, solid: np.ndarray, grid: Grid) -> np.ndarray:
+        """``config.tangent_width > 0`` and exact positions: the solid laid on the tangent
+        lines of the surface contacts with a known normal
+        (:func:`~ergoprobe.estimate.base.through_tangents`); else ``solid`` as it is."""
+        width = self.config.tangent_width
+        if width <= 0.0 or not self.exact_positions or self.config.position_sd > 0.0 or not self._surface:
+            return solid
+        X, N = self.surface_points, np.array(self._surface_n).reshape(-1, self.dim)
+        known = np.isfinite(N).all(axis=1)
+        return through_tangents(solid, grid, X[known], N[known], width, TANGENT_PRIOR)
+
     # -- acting ----------------------------------------------------------------------------
     def observation(self) -> Observation:
         """What the controller sees now."""
@@ -507,7 +533,7 @@ class Explorer:
             return Estimate(g, P, float(level), solid, np.zeros(g.shape, dtype=bool), fitted)
         mask = solid
         if (self.mode if mode is None else mode) == "surface":
-            mask = self._onto_contacts(solid, counts, g)
+            mask = self._onto_tangents(self._onto_contacts(solid, counts, g), g)
         mask = self._reported(mask, level, seen, g)
         if self.probe_radius > 0:
             mask = erode(mask, g, self.probe_radius)

@@ -73,6 +73,7 @@ class Components:
             dt=self.world.dt,
             seed=seed,
             probe_radius=getattr(self.world, "probe_radius", 0.0),
+            exact_positions=getattr(self.world, "exact_positions", True),
         )
 
     def recorder(self, explorer: Explorer) -> Recorder:

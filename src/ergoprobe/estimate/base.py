@@ -355,3 +355,75 @@ def through_contacts(
     out = np.zeros(grid.shape, dtype=bool)
     out[box] = b - sd >= 0.0
     return shape_mask(out.astype(float), 0.5)
+
+
+def through_tangents(
+    solid: np.ndarray,
+    grid: Grid,
+    points: Points,
+    normals: Points,
+    width: float,
+    prior: float,
+) -> np.ndarray:
+    """The estimated solid with its boundary laid on the tangent lines (planes) of the surface
+    contacts, where their positions are exact.
+
+    A contact reading taken while the probe was stopped, with the surface's outward normal
+    ``n_k`` measured at it (a force direction, or the contact impulse), says more than a
+    cell: near ``x_k`` the surface is the line ``(x - x_k) . n_k = 0``. The boundary is the
+    zero level of the blend of those lines with the estimate's own signed distance
+    ``sd(x)`` (the implicit moving least squares of oriented points, with the estimate as
+    its prior):
+
+        f(x) = (sum_k w_k(x) (x - x_k) . n_k + prior sd(x)) / (sum_k w_k(x) + prior),
+        w_k(x) = exp(-|x - x_k|^2 / width^2),
+
+    and the solid is ``{f <= 0}``, enclosed holes filled. Within about a width of the
+    contacts the lines decide, at sub-cell resolution; farther away the estimate does. With
+    position noise the lines are as noisy as the positions: use it on exact positions only.
+
+    Parameters
+    ----------
+    solid
+        ``grid.shape`` bool estimated solid.
+    grid
+        Its grid.
+    points
+        ``(m, n)`` surface contacts ``x_k``.
+    normals
+        ``(m, n)`` unit outward normals ``n_k`` at them.
+    width
+        Kernel width of the weights, workspace units.
+    prior
+        Weight of the estimate's own signed distance, in contacts at zero distance.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``grid.shape`` bool.
+    """
+    from scipy.spatial import cKDTree
+
+    if not solid.any() or len(points) == 0:
+        return solid
+    reach = 4.0 * width  # a contact's weight beyond is below exp(-16) of the prior's
+    tree = cKDTree(points)
+    near = np.isfinite(tree.query(grid.points, distance_upper_bound=reach)[0])
+    if not near.any():
+        return solid
+    idx = np.nonzero(near)[0]
+    x = grid.points[idx]
+    pairs = tree.query_ball_point(x, reach)
+    counts = np.fromiter((len(p) for p in pairs), dtype=np.int64, count=len(pairs))
+    cell = np.repeat(np.arange(len(idx)), counts)
+    k = np.fromiter((j for p in pairs for j in p), dtype=np.int64, count=int(counts.sum()))
+    d = x[cell] - points[k]
+    w = np.exp(-np.einsum("ij,ij->i", d, d) / width**2)
+    plane = np.einsum("ij,ij->i", d, normals[k])  # (x - x_k) . n_k
+    num = np.bincount(cell, w * plane, minlength=len(idx))
+    den = np.bincount(cell, w, minlength=len(idx))
+    sd = signed_distance(solid, grid).reshape(-1)[idx]
+    f = (num + prior * sd) / (den + prior)
+    out = solid.reshape(-1).copy()
+    out[idx] = f <= 0.0
+    return shape_mask(out.reshape(grid.shape).astype(float), 0.5)

@@ -169,7 +169,9 @@ class World(Protocol):
     # readings give (workspace units; 0 if absent); ``evaluation() -> dict``, truth
     # metrics a world keeps of its last run (e.g. the arm's contact detection against the
     # simulator's contacts), merged into ``metrics.json`` by :func:`ergoprobe.simulate`;
-    # ``arrays() -> dict`` of arrays it adds to the result file (the arm's joint angles).
+    # ``arrays() -> dict`` of arrays it adds to the result file (the arm's joint angles);
+    # ``exact_positions: bool``, False when the measured positions carry an error the
+    # configuration does not state (the arm's encoder bias; True if absent).
 
 
 def check_control(u: Any, n_u: int) -> Vector:

@@ -211,6 +211,9 @@ class Arm:
         #: the tip sphere's radius in scene units: readings are at its centre (the
         #: Explorer shrinks its estimate by it)
         self.probe_radius = self.cfg.tip_radius / self.map.scale
+        #: the tip position comes through biased encoders (the odometry error), which the
+        #: configuration does not state: no tangent-line step on it
+        self.exact_positions = not self.cfg.noise
         self.mj = import_mujoco()
         self.xml = scene_xml(scene, self.cfg, self.map)
         self.model = self.mj.MjModel.from_xml_string(self.xml)

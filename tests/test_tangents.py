@@ -1,0 +1,90 @@
+"""The tangent-line step of the reported estimate: exact surface contacts with their normals
+put the boundary on the surface at sub-cell resolution."""
+
+import numpy as np
+import pytest
+
+import ergoprobe as ep
+from ergoprobe.estimate.base import shape_mask, signed_distance, through_tangents
+from ergoprobe.grid import Grid
+from ergoprobe.metrics import iou
+
+
+def _disc(grid: Grid, c: np.ndarray, r: float) -> np.ndarray:
+    return (np.linalg.norm(grid.points - c, axis=1) <= r).reshape(grid.shape)
+
+
+def _contacts(c: np.ndarray, r: float, m: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    a = rng.uniform(0.0, 2 * np.pi, m)
+    n = np.stack([np.cos(a), np.sin(a)], 1)
+    return c + r * n, n
+
+
+@pytest.mark.parametrize("offset", [-0.012, 0.008, 0.015])
+def test_contacts_on_a_circle_move_an_offset_estimate_onto_it(offset):
+    """A disc estimated too large or too small by a few cells, 200 exact contacts with their
+    normals: the boundary goes onto the true circle (IoU up from the offset's, area within a
+    cell's worth of perimeter)."""
+    grid = Grid.regular(np.array([[0.0, 1.0], [0.0, 1.0]]), 200)
+    c, r = np.array([0.52, 0.47]), 0.2
+    true = _disc(grid, c, r)
+    X, N = _contacts(c, r, 200, np.random.default_rng(0))
+    est = _disc(grid, c, r + offset)
+    out = through_tangents(est, grid, X, N, width=0.01, prior=0.01)
+    assert iou(out, true) > 0.985 > iou(est, true)
+    h = float(grid.spacing[0])
+    assert abs(float(out.sum() - true.sum())) * h * h < 2 * np.pi * r * 0.5 * h
+
+
+def test_no_contacts_or_no_solid_leave_it_unchanged():
+    grid = Grid.regular(np.array([[0.0, 1.0], [0.0, 1.0]]), 50)
+    est = _disc(grid, np.array([0.5, 0.5]), 0.2)
+    np.testing.assert_array_equal(through_tangents(est, grid, np.empty((0, 2)), np.empty((0, 2)), 0.01, 0.01), est)
+    far = np.array([[0.05, 0.05]])
+    np.testing.assert_array_equal(through_tangents(est, grid, far, np.array([[1.0, 0.0]]), 0.01, 0.01), est)
+    empty = np.zeros(grid.shape, bool)
+    np.testing.assert_array_equal(through_tangents(empty, grid, far, np.array([[1.0, 0.0]]), 0.01, 0.01), empty)
+
+
+def _dense(solid, grid, X, N, width, prior):
+    """The blend at every cell over every contact, without neighbour search."""
+    d = grid.points[:, None, :] - X[None]
+    w = np.exp(-(d**2).sum(-1) / width**2)
+    plane = np.einsum("ckn,kn->ck", d, N)
+    sd = signed_distance(solid, grid).reshape(-1)
+    f = ((w * plane).sum(1) + prior * sd) / (w.sum(1) + prior)
+    return shape_mask((f <= 0).reshape(grid.shape).astype(float), 0.5)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_neighbour_search_equals_the_dense_blend(dim):
+    """Cutting the sums at four widths changes no cell against summing every contact."""
+    rng = np.random.default_rng(dim)
+    grid = Grid.regular(np.array([[0.0, 1.0]] * dim), 60 if dim == 2 else 24)
+    c, r = np.full(dim, 0.5), 0.25
+    true = (np.linalg.norm(grid.points - c, axis=1) <= r).reshape(grid.shape)
+    N = rng.normal(size=(80, dim))
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    X = c + r * N + rng.normal(0.0, 0.004, (80, dim))
+    est = (np.linalg.norm(grid.points - c, axis=1) <= r + 0.03).reshape(grid.shape)
+    for width in (0.01, 0.03):
+        fast = through_tangents(est, grid, X, N, width, 0.01)
+        np.testing.assert_array_equal(fast, _dense(est, grid, X, N, width, 0.01))
+    assert not np.array_equal(through_tangents(est, grid, X, N, 0.03, 0.01), est)
+    assert true.any()
+
+
+def test_tangent_step_changes_only_the_reported_estimate():
+    """The path and the target are those of a run without it; the reported estimate differs
+    and is closer to the truth on a clean run; a position error turns it off."""
+    scene = ep.load_scene("square")
+    on = ep.simulate(scene, ep.RunConfig(duration=8.0), seed=0)
+    off = ep.simulate(scene, ep.RunConfig(duration=8.0, tangent_width=0.0), seed=0)
+    np.testing.assert_array_equal(on.arrays["x"], off.arrays["x"])
+    np.testing.assert_array_equal(on.arrays["snap_P"], off.arrays["snap_P"])
+    assert not np.array_equal(on.arrays["est_mask"], off.arrays["est_mask"])
+    assert on.metrics["iou"] > off.metrics["iou"]
+    noisy = ep.RunConfig(duration=3.0, position_noise=0.005)
+    a = ep.simulate(scene, noisy, seed=1)
+    b = ep.simulate(scene, noisy.replace(tangent_width=0.0), seed=1)
+    np.testing.assert_array_equal(a.arrays["est_mask"], b.arrays["est_mask"])
