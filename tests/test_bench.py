@@ -51,15 +51,22 @@ def test_ratios_and_table_report_each_target():
     assert "| run wall (s) | square 60 s: arm / point probe | 15.0 | 5.0 | 3.0x |" in text
 
 
-def test_quality_benchmark_runs_and_reuses_its_runs(tmp_path, capsys):
+def _quality():
+    """``benchmarks/quality.py`` as a module."""
     import importlib.util
-    import json
     from pathlib import Path
 
     path = Path(__file__).resolve().parents[1] / "benchmarks" / "quality.py"
     spec = importlib.util.spec_from_file_location("quality", path)
     quality = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(quality)
+    return quality
+
+
+def test_quality_benchmark_runs_and_reuses_its_runs(tmp_path, capsys):
+    import json
+
+    quality = _quality()
     args = ["--shapes", "circle", "--seeds", "2", "--duration", "2", "--jobs", "1"]
     args += ["--variant", "fine", '{"estimate_level": 0.5}', "--out", str(tmp_path / "runs")]
     assert quality.main([*args, "--json", str(tmp_path / "q.json")]) == 0
@@ -83,10 +90,40 @@ def test_quality_benchmark_runs_and_reuses_its_runs(tmp_path, capsys):
 
     assert quality.main([*args, "--json", str(tmp_path / "q3.json"), "--errors", str(tmp_path / "img")]) == 0
     assert (tmp_path / "img" / "errors_fine_circle.png").stat().st_size > 10_000
-    _, rs = quality.specs_for("fine", {"estimate_level": 0.5}, "circle", 2, 2.0)
+    _, rs = quality.specs_for("fine", {"estimate_level": 0.5}, "circle", 2, 2.0, tmp_path / "runs" / "meshes")
     res = load_result(rs[0], tmp_path / "runs")
     img, grid = error_image(res)
     est = res.arrays["est_mask"]
     true = (load_scene("circle").sdf(grid.points) <= 0).reshape(grid.shape)
     assert np.count_nonzero(np.all(img == COLOURS["extra"], axis=2)) == np.count_nonzero(est & ~true)
     assert np.count_nonzero(np.all(img == COLOURS["missed"], axis=2)) == np.count_nonzero(~est & true)
+
+
+def test_quality_held_out_3d_set_and_its_error_views(tmp_path):
+    """The held-out 3D solids lie inside the cube, apart from the start; a 3D run's error view
+    counts exactly its extra and missed cells."""
+    from ergoprobe.experiments.runs import load_result
+    from ergoprobe.grid import Grid
+    from ergoprobe.plot.errors import error_voxels
+
+    quality = _quality()
+    meshes = tmp_path / "runs" / "meshes"
+    for name in quality.HELD_OUT_3D:
+        scene = quality.scene_of(name, meshes)
+        assert scene.dim == 3 and scene.sdf(scene.start[None])[0] > 0.3
+        for obj in scene.objects:
+            assert np.all(obj.bbox()[:, 0] > 0.15) and np.all(obj.bbox()[:, 1] < 0.85)
+    assert len(quality.scene_of("pair3", meshes).objects) == 2
+    assert {p.name for p in meshes.iterdir()} == {f"{s}.stl" for s in ("box3", "capsule", "cylinder", "annulus")}
+    args = ["--shapes", "box3", "--variant", "d", "{}", "--seeds", "1", "--duration", "4", "--jobs", "1"]
+    args += ["--out", str(tmp_path / "runs"), "--json", str(tmp_path / "q.json"), "--errors", str(tmp_path / "img")]
+    assert quality.main(args) == 0
+    assert (tmp_path / "img" / "errors_d_box3.png").stat().st_size > 10_000
+    _, rs = quality.specs_for("d", {}, "box3", 1, 4.0, meshes)
+    res = load_result(rs[0], tmp_path / "runs")
+    scene = quality.scene_of("box3", meshes)
+    grid = Grid(scene.bounds, tuple(res.config["eval_grid"]))
+    est, true = res.arrays["est_mask"].reshape(-1), scene.sdf(grid.points) <= 0
+    vox = error_voxels(res)
+    assert len(vox["extra"]) == np.count_nonzero(est & ~true) and len(vox["missed"]) == np.count_nonzero(~est & true)
+    assert len(vox["true"]) == np.count_nonzero(true) > 0
