@@ -28,6 +28,7 @@ import numpy as np
 
 from ergoprobe import __version__
 from ergoprobe.basis import FourierBasis
+from ergoprobe.budget import MAX_SNAPSHOTS
 from ergoprobe.config import RunConfig
 from ergoprobe.control.base import Observation
 from ergoprobe.control.esac import ESAC, ESACConfig
@@ -55,7 +56,7 @@ class BenchConfig:
     ----------
     quick
         Fewer repetitions, no reference run of a whole 30 s loop, no simulated hour (its
-        memory is then extrapolated from two short runs, :func:`memory_hour`).
+        memory is then extrapolated from short runs, :func:`memory_hour`).
     esac_reps, esac_reps_reference
         Control steps timed per case (fast, reference).
     updates
@@ -296,10 +297,31 @@ _CHILD = (
 )
 
 
+def growing_bytes(arrays: dict[str, np.ndarray], ticks: int) -> int:
+    """Bytes of a run's arrays that grow with its length: those with one row per tick and the
+    per-sample and per-update ones (``train_*``, ``surface_X``, ``est_t``, ``est_ms``), each
+    buffer counted once and whole (a view of another array, e.g. ``sample_pos`` of ``x``,
+    adds nothing; a growing buffer counts with its room ahead)."""
+    owners: dict[int, int] = {}
+    for key, v in arrays.items():
+        if key.startswith("snap_") or not (v.ndim and (len(v) == ticks or key in GROWING_KEYS)):
+            continue
+        base = v
+        while isinstance(base.base, np.ndarray):
+            base = base.base
+        owners[id(base)] = max(owners.get(id(base), 0), int(base.nbytes))
+    return sum(owners.values())
+
+
+#: Arrays of a run, besides those with one row per tick, whose length grows with the run's.
+GROWING_KEYS = ("train_X", "train_y", "surface_X", "est_t", "est_ms")
+
+
 def _memory_child(duration: float, snapshot_every: float = 0.5) -> dict[str, float]:
     """In a fresh process: the square for ``duration`` simulated seconds at the defaults
     (but ``snapshot_every``), saved; the peak resident memory (after imports and at the
-    end) and the size of ``result.npz``."""
+    end), the size of ``result.npz`` and the bytes of the arrays that grow with the length
+    (:func:`growing_bytes`)."""
     import resource
     import tempfile
     from pathlib import Path
@@ -319,6 +341,9 @@ def _memory_child(duration: float, snapshot_every: float = 0.5) -> dict[str, flo
         "rss_after_imports_mb": base,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "npz_mb": npz,
+        "growing_mb": growing_bytes(res.arrays, len(res.arrays["t"])) / 2**20,
+        "snapshots": len(res.arrays["snap_t"]),
+        "snapshot_mb": sum(v.nbytes for k, v in res.arrays.items() if k.startswith("snap_")) / 2**20,
         "first_min_step_ms": float(step[:per_minute].mean()),
         "last_min_step_ms": float(step[-per_minute:].mean()),
     }
@@ -337,26 +362,40 @@ def memory_case(duration: float, snapshot_every: float = 0.5) -> dict[str, float
 
 def memory_hour(durations: tuple[float, ...] | None) -> dict[str, float]:
     """Peak resident memory and ``result.npz`` size of one simulated hour: measured
-    (``durations=None``), or extrapolated linearly to 3600 s from runs of ``durations``.
+    (``durations=None``), or extrapolated to 3600 s from runs of ``durations``.
 
     The short runs snapshot every 0.05 s, so that each is past the first thinning of its
-    snapshots (:data:`ergoprobe.budget.MAX_SNAPSHOTS` periods, 12.8 s); thinning halves the
-    count and doubles the period, so runs whose lengths differ by factors of 2 hold the same
-    number of snapshots, as the hour holds at most that many. What still grows with the
-    length is the per-tick trajectory, linear in it: the least-squares line through the runs'
-    points, taken at 3600 s, is the estimate. Give ``durations`` a factor of 2 apart.
+    snapshots (:data:`ergoprobe.budget.MAX_SNAPSHOTS` periods, 12.8 s) and holds as many as
+    the hour will. What still grows with the length is counted, not fitted: the bytes of the
+    arrays that grow with it (:func:`growing_bytes`) per simulated second of the longest run,
+    taken to 3600 s and added to that run's peak (a line through the peaks of short runs
+    fits the allocator's noise: their peaks differ by a few MB). ``result.npz`` is the
+    longest run's, its bytes per second taken to 3600 s. Both add, uncompressed, the
+    snapshots the hour may hold beyond the longest run's (up to ``MAX_SNAPSHOTS``).
     """
     if durations is None:
         r = memory_case(3600.0)
-        return {"memory_hour_rss_mb": r["peak_rss_mb"], "memory_hour_npz_mb": r["npz_mb"], "memory_method": 0.0}
-    rows = [memory_case(d, snapshot_every=0.05) for d in durations]
-    d = np.array([r["duration_s"] for r in rows])
-    out: dict[str, float] = {"memory_method": 1.0}
-    for key, name in (("peak_rss_mb", "memory_hour_rss_mb"), ("npz_mb", "memory_hour_npz_mb")):
-        slope, icept = np.polyfit(d, np.array([r[key] for r in rows]), 1)
-        out[name] = float(icept + max(slope, 0.0) * 3600.0)
-        out[name.replace("hour", "slope").replace("_mb", "_mb_per_s")] = float(slope)
-    return out
+        return {
+            "memory_hour_rss_mb": r["peak_rss_mb"],
+            "memory_hour_npz_mb": r["npz_mb"],
+            "memory_hour_growing_mb": r["growing_mb"],
+            "memory_method": 0.0,
+        }
+    rows = sorted((memory_case(d, snapshot_every=0.05) for d in durations), key=lambda r: r["duration_s"])
+    short, longest = rows[0], rows[-1]
+    d = longest["duration_s"]
+    grow_per_s = longest["growing_mb"] / d
+    more_snaps = (MAX_SNAPSHOTS - longest["snapshots"]) * longest["snapshot_mb"] / max(longest["snapshots"], 1)
+    # the npz's growth per second: between the shortest and the longest run (both hold every snapshot)
+    npz_per_s = max(0.0, (longest["npz_mb"] - short["npz_mb"]) / max(d - short["duration_s"], 1e-9))
+    return {
+        "memory_method": 1.0,
+        "memory_hour_rss_mb": longest["peak_rss_mb"] + grow_per_s * (3600.0 - d) + more_snaps,
+        "memory_hour_npz_mb": longest["npz_mb"] + npz_per_s * (3600.0 - d) + more_snaps,
+        "memory_hour_growing_mb": grow_per_s * 3600.0,
+        "memory_slope_rss_mb_per_s": grow_per_s,
+        "memory_slope_npz_mb_per_s": npz_per_s,
+    }
 
 
 # -- all ----------------------------------------------------------------------------------------------
@@ -408,8 +447,12 @@ def run_bench(config: BenchConfig, log: Callable[[str], None] = print) -> dict[s
             hour = memory_case(3600.0)
             out["run_wall_s"]["hour_first_min_step_ms"] = hour["first_min_step_ms"]
             out["run_wall_s"]["hour_last_min_step_ms"] = hour["last_min_step_ms"]
-            out["memory"] = {"memory_hour_rss_mb": hour["peak_rss_mb"], "memory_hour_npz_mb": hour["npz_mb"]}
-            out["memory"]["memory_method"] = 0.0
+            out["memory"] = {
+                "memory_hour_rss_mb": hour["peak_rss_mb"],
+                "memory_hour_npz_mb": hour["npz_mb"],
+                "memory_hour_growing_mb": hour["growing_mb"],
+                "memory_method": 0.0,
+            }
         else:
             log("memory: runs of 15, 30 and 60 s, extrapolated to one hour ...")
             out["memory"] = memory_hour(QUICK_MEMORY_RUNS)

@@ -7,6 +7,7 @@ file, the key and what is allowed, and exits with status 2; no traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -577,6 +578,17 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _exit_now_if_busy(status: int) -> None:
+    """Leave at once (after flushing) while a call beside the main thread still runs: it
+    cannot be stopped, and OpenBLAS may hang at interpreter exit while a thread is in it."""
+    from ergoprobe._threads import calls_running
+
+    if calls_running():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ergoprobe`` console script."""
     args = _parser().parse_args(argv)
@@ -610,6 +622,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         print("ergoprobe: interrupted", file=sys.stderr)
+        _exit_now_if_busy(130)
         return 130
     return 0  # pragma: no cover
 

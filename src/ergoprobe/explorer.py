@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import threading
 import time
+from array import array
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ergoprobe._rows import Rows
+from ergoprobe._threads import call_beside
 from ergoprobe._types import Array, GridValues, Points, Vector
 from ergoprobe.basis import FourierBasis
 from ergoprobe.config import RunConfig
@@ -214,15 +217,15 @@ class Explorer:
         self.hits = ContactDensity(tg, cfg.svm.sigma_for(n)) if cfg.target.novelty is not None else None
         self._pending_X: list[Vector] = []
         self._pending_y: list[int] = []
-        self._fed_X: list[Points] = []
-        self._fed_y: list[np.ndarray] = []
-        self._surface: list[Vector] = []
+        # what a run accumulates, in contiguous rows (not one small array per update)
+        self._fed_X, self._fed_y = Rows((n,)), Rows((), np.int8)
+        self._surface = Rows((n,))
         self._surface_tg = np.zeros(tg.size)  # surface contacts per target cell
         self._seen_tg = np.zeros(tg.size)  # every sample the estimator received, per target cell
         self.n_gated = 0
         self.n_observed = 0
-        self.update_t: list[float] = []
-        self.update_ms: list[float] = []
+        self.update_t: array[float] = array("d")
+        self.update_ms: array[float] = array("d")
         self._reading: Reading | None = None
         self._job: tuple[threading.Thread, dict[str, Any], float] | None = None
         self._apply_at = 0
@@ -356,12 +359,11 @@ class Explorer:
         self._seen_tg += cell_counts(self.grid, X)
         if self.hits is not None:
             self.hits.add(X[y == 1])
-        self._fed_X.append(X)
-        self._fed_y.append(y)
+        self._fed_X.extend(X)
+        self._fed_y.extend(y)
         t_up = float(t if t is not None else (self._reading.t if self._reading else 0.0))
         if self.lag == 0 or self.controller is None:
-            self.estimator.partial_fit(X, y)
-            refresh = self._refreshed(self._surface_tg)
+            refresh = call_beside(self._refit, X, y)  # Ctrl-C acts during a long update
             self._take(refresh)
             self._steer(refresh)
             self.update_ms.append((time.perf_counter() - t_e) * 1e3)
@@ -373,6 +375,11 @@ class Explorer:
         )
         worker.start()
         self._job, self._apply_at = (worker, box, t_up), self.n_observed + self.lag
+
+    def _refit(self, X: Points, y: np.ndarray) -> _Refresh:
+        """Refit on ``X`` ``(m, n)``, ``y`` ``(m,)`` and recompute (an update without lag)."""
+        self.estimator.partial_fit(X, y)
+        return self._refreshed(self._surface_tg)
 
     def _refit_beside(self, X: Points, y: np.ndarray, surface_tg: Array, box: dict[str, Any]) -> None:
         """The thread of an update: refit and recompute into ``box`` (or the error)."""
@@ -521,14 +528,12 @@ class Explorer:
 
     def training_set(self) -> tuple[Points, np.ndarray]:
         """``(m, n)`` positions and ``(m,)`` labels the estimator received, blocked-motion samples included."""
-        if not self._fed_X:
-            return np.empty((0, self.dim)), np.empty(0, dtype=np.int8)
-        return np.concatenate(self._fed_X), np.concatenate(self._fed_y)
+        return self._fed_X.view(), self._fed_y.view()
 
     @property
     def surface_points(self) -> Points:
         """``(m, n)`` contact readings taken while the motion was blocked."""
-        return np.array(self._surface).reshape(-1, self.dim)
+        return self._surface.view()
 
     def ergodic_metric(self) -> float:
         """Ergodic metric of the executed trajectory against the current target (eq. 2)."""

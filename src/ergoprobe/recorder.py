@@ -66,17 +66,20 @@ class Recorder:
         self.steps, self.explorer, self.eval_grid, self.scene = steps, explorer, eval_grid, scene
         self.snap_every = max(1, int(snapshot_every))
         self.max_snapshots = MAX_SNAPSHOTS
+        # per tick (what grows with the run's length): wall times in float32, and the
+        # sensed positions a view of the true ones until a reading differs (noise, an array)
         self.a: dict[str, np.ndarray] = {
             "t": np.empty(steps),
             "x": np.empty((steps, n_x)),
             "u": np.zeros((steps, n_u)),
             "y": np.empty(steps, dtype=np.int8),
             "contact": np.zeros(steps, dtype=bool),
-            "sample_pos": np.empty((steps, n)),
             "object_hit": np.full(steps, -1, dtype=np.int8),
-            "ctrl_ms": np.zeros(steps),
-            "step_ms": np.zeros(steps),
+            "ctrl_ms": np.zeros(steps, dtype=np.float32),
+            "step_ms": np.zeros(steps, dtype=np.float32),
         }
+        self.a["sample_pos"] = self.a["x"][:, :n] if n_x >= n else np.empty((steps, n))
+        self._pos_is_x = n_x >= n
         self.snaps: dict[str, list] = {k: [] for k in ("t", "P", "mask", "gamma", "iou", "level", "erg")}
         self.detection: list[float | None] = [None] * (len(scene.objects) if scene is not None else 0)
         tg = explorer.grid
@@ -87,7 +90,7 @@ class Recorder:
         a, info = self.a, reading.info
         a["t"][k] = reading.t
         a["x"][k] = info.get("x", reading.x)
-        a["sample_pos"][k] = reading.points[0]
+        self._sample_pos(k, reading.points[0])
         a["y"][k] = reading.labels[0]
         if reading.k > 1:  # every sensing point of an array or a team, beside the first one's track
             self._all_points(reading)[k] = reading.points
@@ -105,6 +108,16 @@ class Recorder:
                 self.detection[obj] = reading.t
         if k % self.snap_every == 0 or k == self.steps - 1:
             self._snapshot(reading.t)
+
+    def _sample_pos(self, k: int, p: np.ndarray) -> None:
+        """Tick ``k``'s first sensed position ``p`` ``(n,)``: in its own array from the
+        first tick where it is not the true position."""
+        a = self.a
+        if self._pos_is_x:
+            if a["sample_pos"][k].tobytes() == np.asarray(p, dtype=float).tobytes():
+                return  # bit for bit
+            a["sample_pos"], self._pos_is_x = a["sample_pos"].copy(), False
+        a["sample_pos"][k] = p
 
     def _all_points(self, reading: Reading) -> np.ndarray:
         """``(steps, k, n)`` positions of every sensing point (made at the first such reading)."""
