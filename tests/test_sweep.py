@@ -28,6 +28,7 @@ from ergoprobe.sweep import (
     with_settings,
 )
 from ergoprobe.world.scene import load_scene, random_start
+from procs import alive, children, cli, cmdline
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 #: The "done when" sweep: 2 scenes x 3 values x 2 seeds.
@@ -160,29 +161,8 @@ def test_sweep_rows_resume_growth_failures_and_refusal(tmp_path, capsys):
     assert main(["sweep", str(out), "--plot"]) == 0 and (out / "sweep.png").exists()
 
 
-def _children(pid: int) -> list[int]:
-    import psutil
-
-    return [c.pid for c in psutil.Process(pid).children(recursive=True)]
-
-
-def _alive(pids: list[int]) -> list[int]:
-    import psutil
-
-    return [p for p in pids if psutil.pid_exists(p) and psutil.Process(p).status() != psutil.STATUS_ZOMBIE]
-
-
-def _cmdline(pid: int) -> str:
-    import psutil
-
-    return " ".join(psutil.Process(pid).cmdline())
-
-
 def _cli(args: list[str], env: dict | None = None) -> subprocess.Popen:
-    e = {**os.environ, "PYTHONPATH": SRC, **(env or {})}
-    return subprocess.Popen(
-        [sys.executable, "-m", "ergoprobe", *args], env=e, stdout=subprocess.PIPE, stderr=subprocess.PIPE
-    )
+    return cli(args, env)
 
 
 def _wait_for_runs(out: Path, n: int, proc: subprocess.Popen, timeout: float = 120.0) -> None:
@@ -194,19 +174,18 @@ def _wait_for_runs(out: Path, n: int, proc: subprocess.Popen, timeout: float = 1
 
 
 def test_ctrl_c_stops_the_workers_and_a_rerun_resumes(tmp_path):
-    pytest.importorskip("psutil")
     p = _write(tmp_path, {**SPEC, "seeds": 3, "duration": 2.0})
     out = tmp_path / "o"
     proc = _cli(["sweep", str(p), "--out", str(out), "--jobs", "2", "--quiet"])
     _wait_for_runs(out, 1, proc)
-    workers = _children(proc.pid)
+    workers = children(proc.pid)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err.decode()
     t0 = time.monotonic()
-    while _alive(workers) and time.monotonic() - t0 < 10:  # the resource tracker exits on its own
+    while alive(workers) and time.monotonic() - t0 < 10:  # the resource tracker exits on its own
         time.sleep(0.1)
-    assert workers and not _alive(workers), [_cmdline(p) for p in _alive(workers)]
+    assert workers and not alive(workers), [cmdline(p) for p in alive(workers)]
     done = read_results(out)
     assert 1 <= len(done) < 18 and len({r["run_id"] for r in done}) == len(done)
     res = run_sweep(load_spec(p), out, ExecutorConfig(jobs=2), progress=False, figure=False)
