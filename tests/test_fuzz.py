@@ -17,7 +17,9 @@ import contextlib
 import io
 import json
 import os
+import re
 import signal
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -25,6 +27,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from ergoprobe._key_lines import json_key_lines, toml_key_lines
 from ergoprobe.cli import main
 
 CORPUS = Path(__file__).parent / "corpus"
@@ -245,6 +248,43 @@ def test_fuzz_random_bytes(tmp_path_factory, data, suffix):
     assert_clean(*run_cli(["config", "check", str(p)]))
 
 
+def _paths(doc: dict, prefix: str = "", depth: int = 1) -> dict[str, str]:
+    """Dotted path -> last key of every mapping key of ``doc`` down to ``depth`` levels."""
+    out = {}
+    for k, v in doc.items():
+        path = f"{prefix}.{k}" if prefix else k
+        out[path] = k
+        if isinstance(v, dict) and depth > 1:
+            out.update(_paths(v, path, depth - 1))
+    return out
+
+
+_KEYS = st.text(st.characters(codec="utf-8", exclude_characters="."), min_size=1, max_size=6)
+_TABLE = st.dictionaries(_KEYS, st.one_of(st.integers(), st.floats(), st.text(max_size=8)), max_size=4)
+
+
+@FUZZ
+@given(
+    doc=st.dictionaries(_KEYS, st.one_of(st.integers(), st.text(max_size=8), _TABLE), min_size=1, max_size=5),
+    indent=st.sampled_from([None, 0, 2]),
+)
+def test_key_lines_name_the_line_of_each_key(doc, indent):
+    """JSON (one line or indented) and TOML (tables): every key of the top two levels gets a
+    line, and that line holds the key as the writer quoted it."""
+    for text, depth in ((json.dumps(doc, indent=indent), 2), (_toml(doc), 2)):
+        is_json = text.startswith("{")
+        if not is_json:
+            try:
+                tomllib.loads(text)
+            except tomllib.TOMLDecodeError:
+                continue  # a key TOML cannot spell
+        lines = (json_key_lines if is_json else toml_key_lines)(text)
+        rows = text.splitlines()
+        for path, key in _paths(doc, depth=depth).items():
+            assert path in lines, (path, text)
+            assert json.dumps(key) in rows[lines[path] - 1], (path, lines[path], text)
+
+
 def _toml(doc: dict) -> str:
     """A rough TOML writer (hostile values become strings where TOML has no form)."""
 
@@ -288,3 +328,6 @@ def test_corpus(tmp_path, path):
     else:
         assert_clean(rc, err)
         assert rc == 2 and path.name in err, err
+        line = re.search(r"-line-(\d+)\.", path.name)  # bad-...-line-N.json: the key's line
+        if line:
+            assert f"{path.name}, line {line.group(1)}: " in err, err

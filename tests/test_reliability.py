@@ -18,6 +18,8 @@ import numpy as np
 import pytest
 
 import ergoprobe as ep
+from ergoprobe._key_lines import json_key_lines, toml_key_lines
+from ergoprobe._rows import Rows
 from ergoprobe.budget import MAX_SNAPSHOTS
 from ergoprobe.cli import main
 from ergoprobe.errors import ConfigError, OutputError
@@ -110,6 +112,41 @@ def test_non_utf8_and_json_duplicates(tmp_path):
     q = tmp_path / "c.json"
     q.write_text('{"K": 3, "K": 4}')
     one_line_error(*cli("config", "check", str(q))[::2], "'K'", "duplicate")
+
+
+KEY_LINE_CASES = [
+    ("c.json", '{\n  "K": 8,\n  "esac": {"T": "abc"}\n}\n', 3),
+    ("c.json", '{"K": 8, "esac": {"T": "abc"}}', 1),
+    ("c.toml", 'K = 8\n\n[esac]\nT = "abc"\n', 4),
+    ("c.toml", 'K = 8\nesac = { q = 1.0, T = "abc" }\n', 2),
+    ("c.toml", 'K = 8\nesac.T = "abc"\n', 2),
+    ("c.toml", '[esac]\nR = [\n  1.0,\n  "x",\n]\n', 2),
+]
+
+
+@pytest.mark.parametrize("name, text, line", KEY_LINE_CASES)
+def test_json_and_toml_errors_name_the_key_line(tmp_path, name, text, line):
+    p = tmp_path / name
+    p.write_text(text)
+    rc, _, err = cli("config", "check", str(p))
+    one_line_error(rc, err, f"{p}, line {line}: 'esac.")
+
+
+def test_toml_key_lines_past_strings_arrays_and_arrays_of_tables():
+    text = (
+        'notes = """\n[esac]\nT = 1\n"""\n'  # a multi-line string is not a table
+        "dims = [\n  [1, 2],\n  {a = 1},\n]\n"  # nor are the lines of a multi-line array
+        '[[objects]]\ntype = "circle" # [x]\n[objects.extra]\nr = 1\n'
+        "[[objects]]\n'type' = \"box\"\n[esac]\nT = 2\n"
+    )
+    lines = toml_key_lines(text)
+    assert lines == {
+        "notes": 1, "dims": 5, "objects[0]": 9, "objects[0].type": 10, "objects[0].extra": 11,
+        "objects[0].extra.r": 12, "objects[1]": 13, "objects[1].type": 14, "esac": 15, "esac.T": 16,
+    }  # fmt: skip
+    assert json_key_lines('[{"a": {"b": [1, {"c": 2}]}},\n {"a": 1}]') == {
+        "[0]": 1, "[0].a": 1, "[0].a.b": 1, "[0].a.b[0]": 1, "[0].a.b[1]": 1, "[1]": 2, "[1].a": 2,
+    }  # fmt: skip
 
 
 def test_huge_value_is_shortened():
@@ -313,6 +350,62 @@ def test_snapshots_are_thinned_to_a_bound():
     t = a["snap_t"]
     assert len(t) <= MAX_SNAPSHOTS and len(a["snap_P"]) == len(t)
     assert np.allclose(np.diff(t[:-1]), 0.04) and t[-1] == pytest.approx(a["t"][-1])
+
+
+def test_growing_rows_equal_the_concatenation_and_stay_read_only():
+    rows, blocks = Rows((2,)), [np.full((m, 2), float(m)) for m in (3, 1000, 0, 700, 1)]
+    first = None
+    for b in blocks:
+        rows.extend(b)
+        first = rows.view() if first is None else first
+    rows.append(np.array([7.0, 8.0]))
+    assert np.array_equal(rows.view(), np.concatenate([*blocks, [[7.0, 8.0]]]))
+    assert np.array_equal(first, blocks[0]) and not rows.view().flags.writeable
+    assert len(rows) == 1705 and rows.nbytes <= 1.5 * 1705 * 16 + 16
+
+
+def _without_timing(a: dict) -> dict:
+    return {k: v for k, v in a.items() if k not in ("ctrl_ms", "step_ms", "est_ms")}
+
+
+def test_sample_pos_is_a_view_of_x_until_a_reading_differs():
+    """Noise-free, the sensed positions are the true ones and take no memory of their own;
+    with position noise they are their own array, as the readings gave them."""
+    a = ep.simulate(load_scene("square"), ep.RunConfig(duration=0.5), seed=0).arrays
+    assert np.shares_memory(a["sample_pos"], a["x"]) and np.array_equal(a["sample_pos"], a["x"][:, :2])
+    b = ep.simulate(load_scene("square"), ep.RunConfig(duration=0.5, position_noise=0.005), seed=0).arrays
+    d = np.abs(b["sample_pos"] - b["x"][:, :2])
+    assert not np.shares_memory(b["sample_pos"], b["x"]) and 0 < d.max() < 0.05
+    assert b["ctrl_ms"].dtype == np.float32 and b["step_ms"].dtype == np.float32
+
+
+@pytest.mark.parametrize("changes", [{}, {"position_noise": 0.005, "estimator_lag": 0.05}], ids=["plain", "noisy-lag"])
+def test_updates_beside_the_main_thread_change_nothing(changes):
+    """An update made on a thread beside the main one (Ctrl-C acts during it) gives the run it
+    gives when made in the calling thread (a run in another thread calls it directly); the
+    same seed gives the same arrays, bit for bit."""
+    import threading
+
+    cfg = ep.RunConfig(duration=1.5, **changes)
+    here = _without_timing(ep.simulate(load_scene("square"), cfg, seed=4).arrays)
+    box = {}
+    t = threading.Thread(target=lambda: box.update(ep.simulate(load_scene("square"), cfg, seed=4).arrays))
+    t.start()
+    t.join()
+    there = _without_timing(box)
+    assert here.keys() == there.keys()
+    for k in here:
+        assert here[k].dtype == there[k].dtype and np.array_equal(here[k], there[k], equal_nan=True), k
+
+
+def test_what_grows_with_a_run_is_under_120_bytes_a_tick():
+    """The arrays that grow with the run's length (one row per tick, the samples, the updates),
+    their buffers' room included: an hour (360,000 ticks) then holds at most 43 MB of them."""
+    from ergoprobe.bench import growing_bytes
+
+    a = ep.simulate(load_scene("square"), ep.RunConfig(duration=20.0, snapshot_every=5.0), seed=0).arrays
+    per_tick = growing_bytes(a, len(a["t"])) / len(a["t"])
+    assert 67 <= per_tick <= 120, per_tick  # t, x, u, y, contact, object_hit, 2 float32 timings: 67 B
 
 
 # -- documents of the README and docs ----------------------------------------------------------------

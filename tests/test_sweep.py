@@ -30,7 +30,6 @@ from ergoprobe.sweep import (
 from ergoprobe.world.scene import load_scene, random_start
 from procs import alive, children, cli, cmdline
 
-SRC = str(Path(__file__).resolve().parents[1] / "src")
 #: The "done when" sweep: 2 scenes x 3 values x 2 seeds.
 SPEC = {"scenes": ["circle", "square"], "seeds": 2, "duration": 1.0, "grid": {"esac.T": [0.1, 0.2, 0.5]}}
 

@@ -1,7 +1,7 @@
 """The one validation layer for scene files, configuration files and flags.
 
 Reading a document (:func:`read_document`): size, UTF-8, YAML / JSON / TOML parse errors
-with their line, duplicate keys, YAML 1.1's ``1e-3`` read as a number, nesting depth and
+with their line, the line of each key (for the messages about its value), duplicate keys, YAML 1.1's ``1e-3`` read as a number, nesting depth and
 alias expansion limits, all as one-line :class:`~ergoprobe.errors.ConfigError`. Checking a
 value (:func:`check_fields`): each settings field's type comes from its annotation and its
 range from the :func:`rule` in its ``metadata``, declared once on the field; numbers are
@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ergoprobe._key_lines import json_key_lines, toml_key_lines
 from ergoprobe.errors import ConfigError
 
 #: Largest document read, bytes.
@@ -143,7 +144,7 @@ def read_document(path: str | Path, suffixes: tuple[str, ...] = (".toml", ".yaml
     except RecursionError:
         raise ConfigError(f"nested deeper than {MAX_DEPTH} levels", source=src) from None
     _check_shape(data, src)
-    return Document(data, {}, src)
+    return Document(data, json_key_lines(text) if suffix == ".json" else toml_key_lines(text), src)
 
 
 class _Duplicate(Exception):
