@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from ergoprobe.bench import ESAC_CASES, ESTIMATOR_CASES, esac_case, estimator_case, ratios, table
 
@@ -90,3 +91,31 @@ def test_quality_benchmark_runs_and_reuses_its_runs(tmp_path, capsys):
     true = (load_scene("circle").sdf(grid.points) <= 0).reshape(grid.shape)
     assert np.count_nonzero(np.all(img == COLOURS["extra"], axis=2)) == np.count_nonzero(est & ~true)
     assert np.count_nonzero(np.all(img == COLOURS["missed"], axis=2)) == np.count_nonzero(~est & true)
+
+
+def test_quick_memory_adds_the_counted_growth_to_the_longest_run(monkeypatch):
+    """``--quick``: the longest short run's peak plus its growing bytes per simulated second
+    taken to the hour plus the snapshots the hour may hold beyond it; no line through peaks."""
+    from ergoprobe import bench
+
+    def case(d, snapshot_every=0.5):
+        noisy_peak = {15.0: 110.0, 30.0: 100.0, 60.0: 105.0}[d]  # peaks that a fitted line would follow
+        return {"duration_s": d, "peak_rss_mb": noisy_peak, "npz_mb": 4.0 + 0.01 * d, "growing_mb": 0.006 * d,
+                "snapshots": 128, "snapshot_mb": 6.4}  # fmt: skip
+
+    monkeypatch.setattr(bench, "memory_case", case)
+    m = bench.memory_hour((15.0, 30.0, 60.0))
+    more = (bench.MAX_SNAPSHOTS - 128) * 6.4 / 128
+    assert m["memory_hour_rss_mb"] == pytest.approx(105.0 + 0.006 * 3540.0 + more)
+    assert m["memory_hour_npz_mb"] == pytest.approx(4.6 + 0.01 * 3540.0 + more)
+    assert m["memory_hour_growing_mb"] == pytest.approx(0.006 * 3600.0) and m["memory_method"] == 1.0
+
+
+def test_growing_bytes_counts_each_buffer_once():
+    from ergoprobe.bench import growing_bytes
+
+    x = np.zeros((100, 4))
+    train = np.zeros((300, 2))[:150]  # a growing buffer's filled rows
+    a = {"x": x, "sample_pos": x[:, :2], "t": np.zeros(100), "train_X": train, "snap_P": np.zeros((100, 9)),
+         "est_P": np.zeros((50, 50))}  # fmt: skip
+    assert growing_bytes(a, 100) == x.nbytes + 800 + 300 * 2 * 8

@@ -562,7 +562,7 @@ def table(res: dict[str, Any]) -> str:
         rows.append(f"| step ms, simulated hour | first / last minute | {a:.3f} / {b:.3f} | | {b / a:.2f} |")
     mem = res.get("memory", {})
     if "memory_hour_rss_mb" in mem:
-        how = "measured" if not mem.get("memory_method") else "extrapolated from 15, 30, 60 s"
+        how = "measured" if not mem.get("memory_method") else "60 s run + counted growth"
         rows.append(f"| peak RSS (MB), simulated hour | {how} | {mem['memory_hour_rss_mb']:.0f} | | |")
         rows.append(f"| result.npz (MB), simulated hour | {how} | {mem['memory_hour_npz_mb']:.1f} | | |")
     checks = []

@@ -1,12 +1,13 @@
 """The one validation layer for scene files, configuration files and flags.
 
 Reading a document (:func:`read_document`): size, UTF-8, YAML / JSON / TOML parse errors
-with their line, the line of each key (for the messages about its value), duplicate keys, YAML 1.1's ``1e-3`` read as a number, nesting depth and
-alias expansion limits, all as one-line :class:`~ergoprobe.errors.ConfigError`. Checking a
-value (:func:`check_fields`): each settings field's type comes from its annotation and its
-range from the :func:`rule` in its ``metadata``, declared once on the field; numbers are
-finite and of bounded magnitude. :func:`short` shows a given value without echoing a large
-one. Depends on :mod:`ergoprobe.errors` (and PyYAML for YAML files).
+with their line, the line of each key (for the messages about its value), duplicate keys,
+YAML 1.1's ``1e-3`` read as a number, nesting depth and alias expansion limits, all as
+one-line :class:`~ergoprobe.errors.ConfigError`. Checking a value (:func:`check_fields`):
+each settings field's type comes from its annotation and its range from the :func:`rule`
+in its ``metadata``, declared once on the field; numbers are finite and of bounded
+magnitude. :func:`short` shows a given value without echoing a large one. Depends on
+:mod:`ergoprobe.errors` (and PyYAML for YAML files).
 """
 
 from __future__ import annotations
