@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ergoprobe import __version__
+from ergoprobe._threads import call_beside
 from ergoprobe.budget import MAX_SNAPSHOTS
 from ergoprobe.explorer import Explorer
 from ergoprobe.grid import Grid
@@ -178,7 +179,7 @@ class Recorder:
         a["est_t"] = np.array(ex.update_t)
         a["train_X"], a["train_y"] = ex.training_set()
         a["surface_X"] = ex.surface_points
-        est = ex.estimate(eg)
+        est = call_beside(ex.estimate, eg)  # the evaluation grid: Ctrl-C acts during it
         a["est_P"] = est.P.astype(np.float32)
         a["est_level"] = np.array(est.level)
         a["est_mask"] = est.mask
@@ -205,7 +206,7 @@ class Recorder:
         true = (self.scene.sdf(eg.points) <= 0).reshape(eg.shape)
         out = {}
         for name, mode in RULES.items():
-            mask = self.explorer.estimate(eg, mode=mode).mask
+            mask = call_beside(self.explorer.estimate, eg, mode).mask
             out[name] = {"iou": iou(mask, true), "area_error": area_error(mask, true)}
         return out
 
