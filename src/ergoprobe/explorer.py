@@ -109,9 +109,16 @@ def erode(mask: np.ndarray, grid: Grid, radius: float) -> np.ndarray:
     return inside - 0.3 * float(np.min(grid.spacing)) > radius
 
 
+#: Points binned at a time (a long run's samples, an hour's 360,000, without their temporaries whole).
+CHUNK = 65536
+
+
 def cell_counts(grid: Grid, X: Points) -> Array:
     """``(grid.size,)`` number of the points ``X`` ``(m, n)`` in each cell."""
-    return np.bincount(grid.cell_index(X), minlength=grid.size).astype(float)
+    counts = np.zeros(grid.size, dtype=np.int64)
+    for j in range(0, len(X), CHUNK):
+        counts += np.bincount(grid.cell_index(X[j : j + CHUNK]), minlength=grid.size)
+    return counts.astype(float)
 
 
 def grids_for(bounds: Array, config: RunConfig) -> tuple[FourierBasis, Grid]:

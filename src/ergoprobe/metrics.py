@@ -90,7 +90,10 @@ def per_object_metrics(est: np.ndarray, sdf_each: Array, grid: Grid) -> list[dic
 def coverage(positions: Points, bounds: Array, cells: int = 50) -> float:
     """Fraction of the cells of a ``cells``-per-axis grid that the trajectory visited."""
     g = Grid.regular(bounds, cells)
-    return float(np.unique(g.cell_index(positions)).size / g.size)
+    seen = np.zeros(g.size, dtype=bool)
+    for j in range(0, len(positions), 65536):  # an hour's positions without their temporaries whole
+        seen[g.cell_index(positions[j : j + 65536])] = True
+    return float(np.count_nonzero(seen) / g.size)
 
 
 def fraction_outside(positions: Points, bounds: Array, tol: float = 1e-12) -> float:
