@@ -364,6 +364,20 @@ def test_growing_rows_equal_the_concatenation_and_stay_read_only():
     assert len(rows) == 1705 and rows.nbytes <= 1.5 * 1705 * 16 + 16
 
 
+def test_chunked_binning_equals_the_whole():
+    """``cell_counts`` and ``coverage`` bin by chunks; the counts are those of all points at once."""
+    from ergoprobe.explorer import CHUNK, cell_counts
+    from ergoprobe.grid import Grid
+    from ergoprobe.metrics import coverage
+
+    X = np.random.default_rng(0).uniform(-0.1, 1.1, (2 * CHUNK + 5, 2))
+    b = np.array([[0.0, 1.0], [0.0, 1.0]])
+    g = Grid.regular(b, 50)
+    assert np.array_equal(cell_counts(g, X), np.bincount(g.cell_index(X), minlength=g.size).astype(float))
+    for m in (300, len(X)):
+        assert coverage(X[:m], b) == np.unique(g.cell_index(X[:m])).size / g.size
+
+
 def _without_timing(a: dict) -> dict:
     return {k: v for k, v in a.items() if k not in ("ctrl_ms", "step_ms", "est_ms")}
 
