@@ -106,7 +106,7 @@ def test_quick_memory_adds_the_counted_growth_to_the_longest_run(monkeypatch):
     monkeypatch.setattr(bench, "memory_case", case)
     m = bench.memory_hour((15.0, 30.0, 60.0))
     more = (bench.MAX_SNAPSHOTS - 128) * 6.4 / 128
-    assert m["memory_hour_rss_mb"] == pytest.approx(105.0 + 0.006 * 3540.0 + more)
+    assert m["memory_hour_rss_mb"] == pytest.approx(105.0 + 0.006 * 3540.0 + 2 * more)
     assert m["memory_hour_npz_mb"] == pytest.approx(4.6 + 0.01 * 3540.0 + more)
     assert m["memory_hour_growing_mb"] == pytest.approx(0.006 * 3600.0) and m["memory_method"] == 1.0
 

@@ -378,6 +378,23 @@ def test_chunked_binning_equals_the_whole():
         assert coverage(X[:m], b) == np.unique(g.cell_index(X[:m])).size / g.size
 
 
+def test_npz_is_streamed_and_is_what_numpy_writes():
+    """``write_npz`` writes the bytes of ``numpy.savez_compressed``, strided views included."""
+    import zipfile
+
+    from ergoprobe.record import write_npz
+
+    x = np.random.default_rng(0).normal(size=(70_000, 4))
+    a = {"x": x, "sample_pos": x[:, :2], "level": np.array(0.5), "none": np.empty((0, 2)),
+         "P": np.ones((3, 10, 10), np.float32), "y": np.arange(7, dtype=np.int8)}  # fmt: skip
+    mine, theirs = io.BytesIO(), io.BytesIO()
+    write_npz(mine, a)
+    np.savez_compressed(theirs, **a)
+    assert mine.getvalue() == theirs.getvalue()
+    with zipfile.ZipFile(mine) as z:
+        assert z.namelist() == [f"{k}.npy" for k in a]
+
+
 def _without_timing(a: dict) -> dict:
     return {k: v for k, v in a.items() if k not in ("ctrl_ms", "step_ms", "est_ms")}
 

@@ -371,7 +371,8 @@ def memory_hour(durations: tuple[float, ...] | None) -> dict[str, float]:
     taken to 3600 s and added to that run's peak (a line through the peaks of short runs
     fits the allocator's noise: their peaks differ by a few MB). ``result.npz`` is the
     longest run's, its bytes per second taken to 3600 s. Both add, uncompressed, the
-    snapshots the hour may hold beyond the longest run's (up to ``MAX_SNAPSHOTS``).
+    snapshots the hour may hold beyond the longest run's (up to ``MAX_SNAPSHOTS``; twice for
+    the resident memory: the run's end holds them as a list and stacked).
     """
     if durations is None:
         r = memory_case(3600.0)
@@ -385,12 +386,13 @@ def memory_hour(durations: tuple[float, ...] | None) -> dict[str, float]:
     short, longest = rows[0], rows[-1]
     d = longest["duration_s"]
     grow_per_s = longest["growing_mb"] / d
+    # at the end the snapshots are held twice, as lists and stacked into the result's arrays
     more_snaps = (MAX_SNAPSHOTS - longest["snapshots"]) * longest["snapshot_mb"] / max(longest["snapshots"], 1)
     # the npz's growth per second: between the shortest and the longest run (both hold every snapshot)
     npz_per_s = max(0.0, (longest["npz_mb"] - short["npz_mb"]) / max(d - short["duration_s"], 1e-9))
     return {
         "memory_method": 1.0,
-        "memory_hour_rss_mb": longest["peak_rss_mb"] + grow_per_s * (3600.0 - d) + more_snaps,
+        "memory_hour_rss_mb": longest["peak_rss_mb"] + grow_per_s * (3600.0 - d) + 2 * more_snaps,
         "memory_hour_npz_mb": longest["npz_mb"] + npz_per_s * (3600.0 - d) + more_snaps,
         "memory_hour_growing_mb": grow_per_s * 3600.0,
         "memory_slope_rss_mb_per_s": grow_per_s,

@@ -164,6 +164,28 @@ def _read_json(path: Path) -> Any:
         raise ConfigError("is nested too deeply", source=str(path)) from None
 
 
+#: Bytes of an array compressed at a time by :func:`write_npz`.
+NPZ_CHUNK = 2**20
+
+
+def write_npz(fh: Any, arrays: dict[str, np.ndarray]) -> None:
+    """``arrays`` as a compressed ``.npz`` (what :func:`numpy.savez_compressed` writes) to the
+    binary file ``fh``, each array streamed by blocks of rows: no copy of a whole array is
+    made, not even of a strided view (``sample_pos`` of ``x``)."""
+    with zipfile.ZipFile(fh, mode="w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
+        for key, value in arrays.items():
+            v = np.asanyarray(value)
+            with zf.open(f"{key}.npy", mode="w", force_zip64=True) as f:
+                header = np.lib.format.header_data_from_array_1_0(v)
+                if v.dtype.hasobject or header["fortran_order"] or v.ndim == 0:
+                    np.lib.format.write_array(f, v, allow_pickle=False)
+                    continue
+                np.lib.format.write_array_header_1_0(f, header)
+                rows = max(1, NPZ_CHUNK // max(1, v[:1].nbytes))
+                for j in range(0, len(v), rows):
+                    f.write(np.ascontiguousarray(v[j : j + rows]).data)
+
+
 @dataclass
 class RunResult:
     """Everything one run produced.
@@ -198,7 +220,7 @@ class RunResult:
     def save(self, out_dir: str | Path) -> Path:
         """Write ``config.json``, ``result.npz`` and ``metrics.json`` atomically."""
         out = prepare_output_dir(out_dir)
-        atomic_write(out / "result.npz", lambda fh: np.savez_compressed(fh, **self.arrays))
+        atomic_write(out / "result.npz", lambda fh: write_npz(fh, self.arrays))
         atomic_write_json(out / "config.json", self.config)
         atomic_write_json(out / "metrics.json", self.metrics)
         return out
