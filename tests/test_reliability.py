@@ -395,6 +395,31 @@ def test_npz_is_streamed_and_is_what_numpy_writes():
         assert z.namelist() == [f"{k}.npy" for k in a]
 
 
+def test_call_beside_returns_raises_and_survives_an_interrupt():
+    """A call beside the main thread returns its value or raises its error there; Ctrl-C
+    while it runs interrupts the wait at once, the call runs on (``calls_running``), and the
+    next call gets its own result, not the interrupted one's."""
+    import _thread
+    import threading
+    import time
+
+    from ergoprobe._threads import call_beside, calls_running
+
+    assert call_beside(divmod, 7, 2) == (3, 1)
+    with pytest.raises(ZeroDivisionError):
+        call_beside(divmod, 1, 0)
+    threading.Timer(0.1, _thread.interrupt_main).start()
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        call_beside(time.sleep, 1.0)
+    assert time.monotonic() - t0 < 0.5 and calls_running()
+    assert call_beside(divmod, 9, 4) == (2, 1)
+    t0 = time.monotonic()
+    while calls_running() and time.monotonic() - t0 < 5:
+        time.sleep(0.05)
+    assert not calls_running()
+
+
 def _without_timing(a: dict) -> dict:
     return {k: v for k, v in a.items() if k not in ("ctrl_ms", "step_ms", "est_ms")}
 
