@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import threading
 import time
+from array import array
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ergoprobe._rows import Rows
+from ergoprobe._threads import call_beside
 from ergoprobe._types import Array, GridValues, Points, Vector
 from ergoprobe.basis import FourierBasis
 from ergoprobe.config import RunConfig
@@ -111,9 +114,16 @@ def erode(mask: np.ndarray, grid: Grid, radius: float) -> np.ndarray:
     return inside - 0.3 * float(np.min(grid.spacing)) > radius
 
 
+#: Points binned at a time (a long run's samples, an hour's 360,000, without their temporaries whole).
+CHUNK = 65536
+
+
 def cell_counts(grid: Grid, X: Points) -> Array:
     """``(grid.size,)`` number of the points ``X`` ``(m, n)`` in each cell."""
-    return np.bincount(grid.cell_index(X), minlength=grid.size).astype(float)
+    counts = np.zeros(grid.size, dtype=np.int64)
+    for j in range(0, len(X), CHUNK):
+        counts += np.bincount(grid.cell_index(X[j : j + CHUNK]), minlength=grid.size)
+    return counts.astype(float)
 
 
 def grids_for(bounds: Array, config: RunConfig) -> tuple[FourierBasis, Grid]:
@@ -227,16 +237,16 @@ class Explorer:
         self.hits = ContactDensity(tg, cfg.svm.sigma_for(n)) if cfg.target.novelty is not None else None
         self._pending_X: list[Vector] = []
         self._pending_y: list[int] = []
-        self._fed_X: list[Points] = []
-        self._fed_y: list[np.ndarray] = []
-        self._surface: list[Vector] = []
-        self._surface_n: list[Vector] = []  # outward normal at each surface contact (NaN: unknown)
+        # what a run accumulates, in contiguous rows (not one small array per update)
+        self._fed_X, self._fed_y = Rows((n,)), Rows((), np.int8)
+        self._surface = Rows((n,))
+        self._surface_n = Rows((n,))  # outward normal at each surface contact (NaN: unknown)
         self._surface_tg = np.zeros(tg.size)  # surface contacts per target cell
         self._seen_tg = np.zeros(tg.size)  # every sample the estimator received, per target cell
         self.n_gated = 0
         self.n_observed = 0
-        self.update_t: list[float] = []
-        self.update_ms: list[float] = []
+        self.update_t: array[float] = array("d")
+        self.update_ms: array[float] = array("d")
         self._reading: Reading | None = None
         self._job: tuple[threading.Thread, dict[str, Any], float] | None = None
         self._apply_at = 0
@@ -371,12 +381,11 @@ class Explorer:
         self._seen_tg += cell_counts(self.grid, X)
         if self.hits is not None:
             self.hits.add(X[y == 1])
-        self._fed_X.append(X)
-        self._fed_y.append(y)
+        self._fed_X.extend(X)
+        self._fed_y.extend(y)
         t_up = float(t if t is not None else (self._reading.t if self._reading else 0.0))
         if self.lag == 0 or self.controller is None:
-            self.estimator.partial_fit(X, y)
-            refresh = self._refreshed(self._surface_tg)
+            refresh = call_beside(self._refit, X, y)  # Ctrl-C acts during a long update
             self._take(refresh)
             self._steer(refresh)
             self.update_ms.append((time.perf_counter() - t_e) * 1e3)
@@ -388,6 +397,11 @@ class Explorer:
         )
         worker.start()
         self._job, self._apply_at = (worker, box, t_up), self.n_observed + self.lag
+
+    def _refit(self, X: Points, y: np.ndarray) -> _Refresh:
+        """Refit on ``X`` ``(m, n)``, ``y`` ``(m,)`` and recompute (an update without lag)."""
+        self.estimator.partial_fit(X, y)
+        return self._refreshed(self._surface_tg)
 
     def _refit_beside(self, X: Points, y: np.ndarray, surface_tg: Array, box: dict[str, Any]) -> None:
         """The thread of an update: refit and recompute into ``box`` (or the error)."""
@@ -480,7 +494,7 @@ class Explorer:
         width = self.config.tangent_width
         if width <= 0.0 or not self.exact_positions or self.config.position_sd > 0.0 or not self._surface:
             return solid
-        X, N = self.surface_points, np.array(self._surface_n).reshape(-1, self.dim)
+        X, N = self.surface_points, self._surface_n.view()
         known = np.isfinite(N).all(axis=1)
         return through_tangents(solid, grid, X[known], N[known], width, TANGENT_PRIOR)
 
@@ -547,14 +561,12 @@ class Explorer:
 
     def training_set(self) -> tuple[Points, np.ndarray]:
         """``(m, n)`` positions and ``(m,)`` labels the estimator received, blocked-motion samples included."""
-        if not self._fed_X:
-            return np.empty((0, self.dim)), np.empty(0, dtype=np.int8)
-        return np.concatenate(self._fed_X), np.concatenate(self._fed_y)
+        return self._fed_X.view(), self._fed_y.view()
 
     @property
     def surface_points(self) -> Points:
         """``(m, n)`` contact readings taken while the motion was blocked."""
-        return np.array(self._surface).reshape(-1, self.dim)
+        return self._surface.view()
 
     def ergodic_metric(self) -> float:
         """Ergodic metric of the executed trajectory against the current target (eq. 2)."""
