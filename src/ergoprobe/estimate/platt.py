@@ -2,12 +2,14 @@
 
 The regularised maximum-likelihood fit of Platt (1999) with the target smoothing and the
 Newton method with backtracking of Lin, Lin & Weng (2007), here with sample weights (a
-deduplicated cell carries the count of the samples it stands for). Depends on numpy.
+deduplicated cell carries the count of the samples it stands for). Depends on numpy and
+scipy (``expit``).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.special import expit
 
 from ergoprobe._types import Array
 
@@ -52,26 +54,25 @@ def platt_fit(
     else:
         A, B = init
     sigma = 1e-12  # Hessian ridge, as in Lin et al.
+    wt, ff = w * t, f * f  # the same at every iteration
+    g_tol = tol * max(1.0, n_pos + n_neg)
 
     def objective(A: float, B: float) -> float:
         z = f * A + B
-        # sum w [t z + log(1 + exp(-z))], with log(1 + exp(-z)) = max(-z, 0) + log1p(exp(-|z|))
-        return float(np.sum(w * (t * z + np.maximum(-z, 0.0) + np.log1p(np.exp(-np.abs(z))))))
+        # sum w [t z + log(1 + exp(-z))], log(1 + exp(-z)) evaluated stably
+        return float(wt @ z + w @ np.logaddexp(0.0, -z))
 
     fval = objective(A, B)
     for _ in range(max_iter):
-        fApB = f * A + B
-        e = np.exp(-np.abs(fApB))
-        p = np.where(fApB >= 0, e / (1.0 + e), 1.0 / (1.0 + e))  # 1/(1+exp(fApB))
-        q = 1.0 - p
-        d2 = w * p * q
-        d1 = w * (t - p)
-        h11 = float(np.sum(f * f * d2)) + sigma
-        h22 = float(np.sum(d2)) + sigma
-        h21 = float(np.sum(f * d2))
-        g1 = float(np.sum(f * d1))
-        g2 = float(np.sum(d1))
-        if abs(g1) < tol * max(1.0, n_pos + n_neg) and abs(g2) < tol * max(1.0, n_pos + n_neg):
+        p = expit(-(f * A + B))  # 1/(1+exp(fApB))
+        d2 = w * p * (1.0 - p)
+        d1 = wt - w * p  # w (t - p)
+        h11 = float(ff @ d2) + sigma
+        h22 = float(d2.sum()) + sigma
+        h21 = float(f @ d2)
+        g1 = float(f @ d1)
+        g2 = float(d1.sum())
+        if abs(g1) < g_tol and abs(g2) < g_tol:
             break
         det = h11 * h22 - h21 * h21
         dA = -(h22 * g1 - h21 * g2) / det
@@ -92,6 +93,4 @@ def platt_fit(
 
 def platt_proba(f: Array, A: float, B: float) -> Array:
     """``P(y=1|x) = 1 / (1 + exp(A f + B))`` (eq. 12), evaluated stably."""
-    z = A * np.asarray(f, dtype=float) + B
-    e = np.exp(-np.abs(z))
-    return np.where(z >= 0, e / (1.0 + e), 1.0 / (1.0 + e))
+    return expit(-(A * np.asarray(f, dtype=float) + B))  # one stable ufunc pass

@@ -50,6 +50,7 @@ if TYPE_CHECKING:
 
 WEIGHTS = ("count", "balanced", "sqrt", "one")
 OPERATORS = ("auto", "grid", "sampled")
+PRECISIONS = ("float64", "float32")
 CG_STEPS = 10  # conjugate-gradient steps of one streaming update (2D)
 RANK_TOL = 1e-9  # relative eigenvalue cut of the per-axis feature maps (2D)
 
@@ -85,6 +86,11 @@ class EstimatorConfig:
         dropped from the feature map (2D: ``1e-9``; ``None``: as in 2D). ``1e-6`` keeps 22 of
         50 columns per axis at ``sigma_3d = 0.12`` instead of 28 and moves the converged
         posterior of the 40 s torus by at most 5e-5.
+    precision_3d
+        In 3D, the precision of the products on the sampled cells (:class:`SampledOperator`):
+        ``float32`` halves their cost and rounds them to about ``1e-7`` of their size (the
+        iterate, the intercept and the Platt fit stay float64); ``float64`` for the
+        unrounded products. 2D and the whole-grid path always use float64.
     """
 
     sigma: float = field(default=0.07, metadata=rule(ge=1e-6))
@@ -96,6 +102,7 @@ class EstimatorConfig:
     operator: str = "auto"
     cg_steps_3d: int | None = field(default=None, metadata=rule(ge=1, le=10_000))
     rank_tol_3d: float | None = field(default=1e-6, metadata=rule(gt=0, lt=1))
+    precision_3d: str = "float32"
 
     def __post_init__(self) -> None:
         check_instance(self, "svm.")  # types and the ranges declared on the fields
@@ -103,6 +110,10 @@ class EstimatorConfig:
             raise ConfigError(f"must be one of {', '.join(WEIGHTS)}, got {self.weight!r}", key="svm.weight")
         if self.operator not in OPERATORS:
             raise ConfigError(f"must be one of {', '.join(OPERATORS)}, got {self.operator!r}", key="svm.operator")
+        if self.precision_3d not in PRECISIONS:
+            raise ConfigError(
+                f"must be one of {', '.join(PRECISIONS)}, got {self.precision_3d!r}", key="svm.precision_3d"
+            )
         c = self.cg_steps_3d
         if c is not None and (isinstance(c, bool) or not isinstance(c, int) or c < 1):
             raise ConfigError(f"must be a positive integer or null, got {c!r}", key="svm.cg_steps_3d")
@@ -118,6 +129,10 @@ class EstimatorConfig:
     def rank_tol_for(self, dim: int) -> float:
         """Relative eigenvalue cut of the per-axis feature maps in a ``dim``-dimensional scene."""
         return self.rank_tol_3d if dim == 3 and self.rank_tol_3d is not None else RANK_TOL
+
+    def precision_for(self, dim: int) -> str:
+        """Precision of the products on the sampled cells in a ``dim``-dimensional scene."""
+        return self.precision_3d if dim == 3 else "float64"
 
     def cg_steps_for(self, dim: int) -> int:
         """Conjugate-gradient steps of one streaming update in a ``dim``-dimensional scene."""
@@ -142,6 +157,11 @@ class CellStore:
         self.count = np.zeros((2, grid.size))
         self.sum = np.zeros((grid.n, 2, grid.size))  # axis-major: each sum[i] is contiguous
         self.n_samples = 0
+        #: ``(p,)`` sorted flat indices of the cells that hold a sample, kept as samples come
+        #: (a scan of the whole grid per update would cost more than the sampled-cell fit)
+        self.cells = np.empty(0, dtype=np.int64)
+        #: ``(2,)`` samples per label
+        self.totals = np.zeros(2)
 
     def add(self, X: Points, y: Array) -> None:
         """Add samples ``X`` ``(m, n)`` with labels ``y`` ``(m,)``."""
@@ -153,6 +173,8 @@ class CellStore:
         for i in range(self.grid.n):
             np.add.at(self.sum[i], (lab, idx), X[:, i])
         self.n_samples += X.shape[0]
+        self.cells = np.union1d(self.cells, idx)
+        self.totals += np.bincount(lab, minlength=2)
 
     def points(self) -> tuple[Points, Array, Array]:
         """Training set: mean positions ``(p, n)``, labels ``(p,)`` and counts ``(p,)``."""
@@ -219,10 +241,12 @@ class SampledOperator:
 
     Every other cell has zero loss weight, so it adds nothing to the objective, its gradient
     or its Hessian: the Newton iteration on these cells alone is the one on the whole grid.
-    The product runs densely over the leading axes (small: ``N_1 x r_2 x r_3`` then
-    ``N_1 x N_2 x r_3``) and only at the sampled cells along the last axis, where the dense
-    product costs most (``N^3 r``). The adjoint sums each grid line's cells
-    (a sparse line-by-cell matrix) before the dense products back.
+    The product runs densely over the leading axes, on their grid rows that hold a sampled
+    cell only (small: ``r_1 x N_2 x r_3`` then ``N_1 x N_2 x r_3``, with ``N_i`` those rows),
+    and only at the sampled cells along the last axis, where the dense product costs most
+    (``N^3 r``). The adjoint sums each grid line's cells (a sparse line-by-cell matrix)
+    before the dense products back. Each dense stage is one matrix product plus one stack
+    of small ones, the larger as the single product.
 
     Parameters
     ----------
@@ -230,32 +254,50 @@ class SampledOperator:
         ``(N_i, r_i)`` per-axis feature maps.
     cells
         ``(m,)`` sorted flat indices of the sampled cells in the grid of shape ``(N_1, ..., N_n)``.
+    dtype
+        Precision of the products (their inputs are cast, their results are float64);
+        ``numpy.float32`` halves their cost and rounds them to about ``1e-7`` of their size.
     """
 
-    def __init__(self, P: list[Array], cells: np.ndarray):
+    def __init__(self, P: list[Array], cells: np.ndarray, dtype: type = np.float64):
         shape = tuple(p.shape[0] for p in P)
         idx = np.unravel_index(cells, shape)
-        self.cells, self.P, self.lead = cells, P, shape[:-1]
-        self.Pt = [p.T.copy() for p in P[:-1]]
-        self.Pt2 = [(p * p).T.copy() for p in P[:-1]]
-        self.line = np.ravel_multi_index(idx[:-1], self.lead)  # (m,) the cell's grid line
+        self.cells, self.dtype = cells, np.dtype(dtype)
+        # the rows of each leading axis that hold a sampled cell; the others are skipped
+        self.rows = [np.unique(i) for i in idx[:-1]]
+        local = [np.searchsorted(rows, i) for rows, i in zip(self.rows, idx[:-1], strict=True)]
+        self.lead = tuple(len(rows) for rows in self.rows)
+        self.P = [np.ascontiguousarray(p[rows], dtype=self.dtype) for p, rows in zip(P, self.rows, strict=False)]
+        self.Pt = [p.T.copy() for p in self.P]
+        self.Pt2 = [(p * p).T.copy() for p in self.P]
+        # (m,) the cell's grid line; the cells are sorted, so the lines are too
+        self.line = np.ravel_multi_index(local, self.lead)
         m, n_lines = len(cells), int(np.prod(self.lead))
         indptr = np.searchsorted(self.line, np.arange(n_lines + 1))
-        self.S = csr_matrix((np.ones(m), np.arange(m), indptr), shape=(n_lines, m))
-        self.last = np.ascontiguousarray(P[-1][idx[-1]])  # (m, r_n)
+        self.S = csr_matrix((np.ones(m, dtype=self.dtype), np.arange(m), indptr), shape=(n_lines, m))
+        self.last = np.ascontiguousarray(P[-1][idx[-1]], dtype=self.dtype)  # (m, r_n)
         self.last2 = self.last * self.last
 
+    def _lead(self, V: np.ndarray) -> np.ndarray:
+        """``(lines, r_n)``: ``V`` times the leading axes' maps, on their sampled rows."""
+        V = V.astype(self.dtype, copy=False)
+        if V.ndim == 2:
+            return self.P[0] @ V
+        W = np.matmul(self.P[1], V)  # (r_1, N_2, r_3)
+        return self.P[0] @ W.reshape(V.shape[0], -1)  # (N_1, N_2 r_3)
+
     def forward(self, V: np.ndarray) -> np.ndarray:
-        T = _lead_products(V, self.P[:-1]).reshape(-1, V.shape[-1])
-        return np.einsum("cz,cz->c", T[self.line], self.last)
+        T = self._lead(V).reshape(-1, V.shape[-1])
+        return np.einsum("cz,cz->c", T[self.line], self.last).astype(np.float64)
 
     def _back(self, r: np.ndarray, last: np.ndarray, Pt: list[Array]) -> np.ndarray:
-        self.S.data = r  # the cells are sorted by line, so CSR order is cell order
-        U = (self.S @ last).reshape(*self.lead, last.shape[1])  # each line's cells summed
+        self.S.data = r.astype(self.dtype)  # the cells are sorted by line, so CSR order is cell order
+        U = self.S @ last  # (lines, r_n): each line's cells summed
         if len(Pt) == 1:
-            return Pt[0] @ U
-        T = np.matmul(Pt[1], U)  # (N_1, r_2, r_3)
-        return (Pt[0] @ T.reshape(T.shape[0], -1)).reshape(Pt[0].shape[0], *T.shape[1:])
+            return (Pt[0] @ U).astype(np.float64)
+        N1, N2, rn = *self.lead, last.shape[1]
+        W = (Pt[0] @ U.reshape(N1, N2 * rn)).reshape(-1, N2, rn)  # (r_1, N_2, r_n)
+        return np.matmul(Pt[1], W).astype(np.float64)
 
     def adjoint(self, r: np.ndarray) -> np.ndarray:
         return self._back(r, self.last, self.Pt)
@@ -302,6 +344,9 @@ class FastSVM:
         hold samples (:class:`SampledOperator`; the same iterates, as every other cell has zero
         loss weight) or ``"auto"``: sampled in 3D while those cells are at most
         ``sampled_share`` of the grid.
+    precision
+        ``"float64"`` or ``"float32"``: the precision of the sampled-cell products
+        (:class:`SampledOperator`); the whole-grid path is always float64.
 
     Attributes
     ----------
@@ -343,6 +388,7 @@ class FastSVM:
         exact_share: float = 0.05,
         operator: str = "auto",
         sampled_share: float = 0.3,
+        precision: str = "float64",
     ):
         if weight not in WEIGHTS:
             raise ValueError(f"weight must be one of {', '.join(WEIGHTS)}, got {weight!r}")
@@ -363,6 +409,9 @@ class FastSVM:
             raise ValueError(f"operator must be one of {', '.join(OPERATORS)}, got {operator!r}")
         self.operator = operator
         self.sampled_share = float(sampled_share)
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+        self.precision = precision
         self._reset()
 
     def _reset(self) -> None:
@@ -438,14 +487,12 @@ class FastSVM:
     def _refit(self, exact: bool) -> FastSVM:
         store = self.store_
         assert store is not None
-        n0, n1 = store.images()
-        n_pos, n_all = float(n1.sum()), float(n0.sum() + n1.sum())
+        n_pos, n_all = float(store.totals[1]), float(store.totals.sum())
         if not (0 < n_pos < n_all):
             self.fitted_ = False
             self.rate_ = (n_pos + 1.0) / (n_all + 2.0)
             return self
-        w0, w1 = self._weights(n0, n1)
-        op, w0, w1 = self._operator(n0 + n1, w0, w1)
+        op, w0, w1 = self._operator(store)
         if exact:
             budget = (50, 10 * max(self.V_.shape), 1e-2)
         else:
@@ -462,27 +509,26 @@ class FastSVM:
         self.n_train_ = int(pos.sum() + neg.sum())
         return self
 
-    def _operator(
-        self, counts: GridValues, w0: GridValues, w1: GridValues
-    ) -> tuple[GridOperator | SampledOperator, np.ndarray, np.ndarray]:
-        """The feature map the Newton iteration uses, with the loss weights on its cells.
+    def _operator(self, store: CellStore) -> tuple[GridOperator | SampledOperator, np.ndarray, np.ndarray]:
+        """The feature map the Newton iteration uses, with the loss weights ``w0, w1`` on its cells.
 
         ``operator = "auto"``: on the sampled cells alone in 3D while they are at most
         ``sampled_share`` of the grid (the dense grid product costs ``N^3 r``, the sampled
-        one about ``N^2 r^2`` plus ``m r``), else on the whole grid.
+        one about ``N^2 r^2`` plus ``m r``), else on the whole grid. The sampled path reads
+        the counts of its cells only, never the whole grid.
         """
-        cells = np.flatnonzero(counts.ravel() > 0)
+        cells, grid = store.cells, store.grid
         mode = self.operator
         if mode == "auto":
-            sparse = counts.ndim == 3 and cells.size <= self.sampled_share * counts.size
+            sparse = grid.n == 3 and cells.size <= self.sampled_share * grid.size
             mode = "sampled" if sparse else "grid"
         self.operator_ = mode
         if mode == "grid":
-            return GridOperator(self.P_), w0, w1
+            return GridOperator(self.P_), *self._weights(*store.images())
         op = self._sampled
         if op is None or not np.array_equal(op.cells, cells):  # new cells: a new structure
-            op = self._sampled = SampledOperator(self.P_, cells)
-        return op, w0.ravel()[cells], w1.ravel()[cells]
+            op = self._sampled = SampledOperator(self.P_, cells, np.dtype(self.precision))
+        return op, *self._weights(store.count[0, cells], store.count[1, cells])
 
     def _newton(
         self,
@@ -667,11 +713,15 @@ class FastSVM:
         """``phi_hat`` at the cell centres of a tensor grid by separable products, ``grid.shape``."""
         if not self.fitted_:
             return np.full(grid.shape, -1.0)
-        ext = self._extension(grid)
-        if self.V_.ndim == 3:  # contiguous matrix products: the sums of mode_products, without its copies
-            T = _lead_products(self.V_, ext[:2])
-            return (T.reshape(-1, T.shape[-1]) @ ext[2].T).reshape(grid.shape) + self.intercept_
-        return mode_products(self.V_, ext) + self.intercept_
+        with one_blas_thread():  # small products, as in partial_fit
+            ext = self._extension(grid)
+            if self.V_.ndim == 3:  # contiguous matrix products: the sums of mode_products, without its copies
+                T = _lead_products(self.V_, ext[:2])
+                phi = (T.reshape(-1, T.shape[-1]) @ ext[2].T).reshape(grid.shape)
+            else:
+                phi = mode_products(self.V_, ext)
+        phi += self.intercept_
+        return phi
 
     def grid_proba(self, grid: Grid) -> GridValues:
         """``P(y=1|x)`` at the cell centres of ``grid``, ``grid.shape``."""
@@ -697,4 +747,5 @@ def make_fast_svm(bounds: Array, config: RunConfig) -> FastSVM:
         cg_steps=s.cg_steps_for(dim),
         operator=s.operator,
         rank_tol=s.rank_tol_for(dim),
+        precision=s.precision_for(dim),
     )
