@@ -133,6 +133,24 @@ def saturate(u: Vector, u_max: float, kind: str = "norm") -> Vector:
     return u * (u_max / norm) if norm > u_max else u
 
 
+def _grad_3d(tabs: list[Array], dtabs: list[Array], W: Coeffs) -> Points:
+    """``sum_k W_k grad F_k`` ``(m, 3)`` at ``m`` points from their cos tables ``tabs`` and
+    derivative tables ``dtabs`` (each ``(m, K_i)``): the three products of
+    :func:`~ergoprobe.basis.contract` sharing their contraction of the last axis (one matrix
+    product for all three) and of the second."""
+    (c0, c1, c2), (d0, d1, d2) = tabs, dtabs
+    m, (K0, K1, K2) = c0.shape[0], W.shape
+    # sum_c W[a, b, c] t[c] for t = c_2 and t = d_2: (2, m, K0, K1)
+    A = (np.concatenate([c2, d2]) @ W.reshape(K0 * K1, K2).T).reshape(2, m, K0, K1)
+    Ac = np.einsum("stab,tb->sta", A, c1)  # then the second axis with c_1: (2, m, K0)
+    Ad = np.einsum("tab,tb->ta", A[0], d1)  # or with d_1, for the derivative along it
+    g = np.empty((m, 3))
+    g[:, 0] = np.einsum("ta,ta->t", Ac[0], d0)
+    g[:, 1] = np.einsum("ta,ta->t", Ad, c0)
+    g[:, 2] = np.einsum("ta,ta->t", Ac[1], c0)
+    return g
+
+
 class ESAC:
     """The eSAC feedback law.
 
@@ -330,7 +348,12 @@ class ESAC:
             dtabs = [self._m_omega[i] * sn[:, i, : b.shape[i]] for i in range(npos)]
             c_k = (memory.S + outer_sum(tabs) * self._dt_hk) / t_tot
             Wh = self._Lambda_hk * (c_k - phi_k)
-            g = np.stack([contract([dtabs[j] if j == i else tabs[j] for j in range(npos)], Wh) for i in range(npos)], 1)
+            if npos == 3:
+                g = _grad_3d(tabs, dtabs, Wh)
+            else:
+                g = np.stack(
+                    [contract([dtabs[j] if j == i else tabs[j] for j in range(npos)], Wh) for i in range(npos)], 1
+                )
         # barrier gradient 2 w (p - clip(p, lo + m, hi - m))
         lx = (2.0 * c.q / t_tot) * g + (2.0 * c.barrier_weight) * (
             pos - np.minimum(np.maximum(pos, self._bar_lo), self._bar_hi)

@@ -29,6 +29,7 @@ Depends on numpy and scipy (sparse).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -102,7 +103,7 @@ class EstimatorConfig:
     operator: str = "auto"
     cg_steps_3d: int | None = field(default=None, metadata=rule(ge=1, le=10_000))
     rank_tol_3d: float | None = field(default=1e-6, metadata=rule(gt=0, lt=1))
-    precision_3d: str = "float32"
+    precision_3d: str = "float64"
 
     def __post_init__(self) -> None:
         check_instance(self, "svm.")  # types and the ranges declared on the fields
@@ -254,15 +255,15 @@ class SampledOperator:
         ``(N_i, r_i)`` per-axis feature maps.
     cells
         ``(m,)`` sorted flat indices of the sampled cells in the grid of shape ``(N_1, ..., N_n)``.
-    dtype
-        Precision of the products (their inputs are cast, their results are float64);
-        ``numpy.float32`` halves their cost and rounds them to about ``1e-7`` of their size.
+
+    :meth:`astype` gives the same operator in another precision (its inputs cast, its
+    results float64).
     """
 
-    def __init__(self, P: list[Array], cells: np.ndarray, dtype: type = np.float64):
+    def __init__(self, P: list[Array], cells: np.ndarray):
         shape = tuple(p.shape[0] for p in P)
         idx = np.unravel_index(cells, shape)
-        self.cells, self.dtype = cells, np.dtype(dtype)
+        self.cells, self.dtype = cells, np.dtype(np.float64)
         # the rows of each leading axis that hold a sampled cell; the others are skipped
         self.rows = [np.unique(i) for i in idx[:-1]]
         local = [np.searchsorted(rows, i) for rows, i in zip(self.rows, idx[:-1], strict=True)]
@@ -278,6 +279,17 @@ class SampledOperator:
         self.last = np.ascontiguousarray(P[-1][idx[-1]], dtype=self.dtype)  # (m, r_n)
         self.last2 = self.last * self.last
 
+    def astype(self, dtype: type) -> SampledOperator:
+        """This operator with its products in ``dtype`` (``numpy.float32`` halves their
+        cost and rounds them to about ``1e-7`` of their size); it shares the index structure."""
+        out = copy.copy(self)
+        out.dtype = np.dtype(dtype)
+        for name in ("P", "Pt", "Pt2"):
+            setattr(out, name, [m.astype(out.dtype) for m in getattr(self, name)])
+        out.last, out.last2 = self.last.astype(out.dtype), self.last2.astype(out.dtype)
+        out.S = self.S.astype(out.dtype)  # its own data array: _back writes into it
+        return out
+
     def _lead(self, V: np.ndarray) -> np.ndarray:
         """``(lines, r_n)``: ``V`` times the leading axes' maps, on their sampled rows."""
         V = V.astype(self.dtype, copy=False)
@@ -291,7 +303,7 @@ class SampledOperator:
         return np.einsum("cz,cz->c", T[self.line], self.last).astype(np.float64)
 
     def _back(self, r: np.ndarray, last: np.ndarray, Pt: list[Array]) -> np.ndarray:
-        self.S.data = r.astype(self.dtype)  # the cells are sorted by line, so CSR order is cell order
+        self.S.data = np.asarray(r, dtype=self.dtype)  # the cells are sorted by line, so CSR order is cell order
         U = self.S @ last  # (lines, r_n): each line's cells summed
         if len(Pt) == 1:
             return (Pt[0] @ U).astype(np.float64)
@@ -422,6 +434,7 @@ class FastSVM:
         self._platt: tuple[float, float] | None = None
         self._ext: dict[tuple, list[Array]] = {}
         self._sampled: SampledOperator | None = None
+        self._sampled_cg: SampledOperator | None = None  # the same, in the CG's precision
 
     # -- data ----------------------------------------------------------------------------------
     def _setup(self, X: Points) -> CellStore:
@@ -444,7 +457,7 @@ class FastSVM:
             self.V_ = np.zeros(tuple(P.shape[1] for P in self.P_))
             self.intercept_ = -1.0
             self._ext = {}
-            self._sampled = None
+            self._sampled = self._sampled_cg = None
         return self.store_
 
     def fit(self, X: Points, y: Array) -> FastSVM:
@@ -497,7 +510,8 @@ class FastSVM:
             budget = (50, 10 * max(self.V_.shape), 1e-2)
         else:
             budget = (self.newton_steps, self.cg_steps, self.tol)
-        self.newton_steps_, self.cg_steps_ = self._newton(op, self.C * w0, self.C * w1, *budget)
+        cg_op = self._sampled_cg if op is self._sampled else op
+        self.newton_steps_, self.cg_steps_ = self._newton(op, self.C * w0, self.C * w1, *budget, cg_op=cg_op)
         self.fitted_ = True
         f = self.f_train_
         pos, neg = w1 > 0, w0 > 0
@@ -527,7 +541,8 @@ class FastSVM:
             return GridOperator(self.P_), *self._weights(*store.images())
         op = self._sampled
         if op is None or not np.array_equal(op.cells, cells):  # new cells: a new structure
-            op = self._sampled = SampledOperator(self.P_, cells, np.dtype(self.precision))
+            op = self._sampled = SampledOperator(self.P_, cells)
+            self._sampled_cg = op if self.precision == "float64" else op.astype(np.dtype(self.precision))
         return op, *self._weights(store.count[0, cells], store.count[1, cells])
 
     def _newton(
@@ -538,14 +553,19 @@ class FastSVM:
         max_newton: int,
         max_cg: int,
         tol: float,
+        cg_op: GridOperator | SampledOperator | None = None,
     ) -> tuple[int, int]:
         """Minimise ``|V|^2/2 + eps b^2/2 + sum c1 (1 - f)_+^2/2 + c0 (1 + f)_+^2/2`` from the current iterate.
 
         ``f = V x_i P_i + b`` on the operator's cells (``op.forward``); ``c0, c1`` the per-cell
         loss weights there. At most ``max_newton`` Newton steps, each with at most ``max_cg``
         CG steps or to the residual ``tol |gradient|``; converged when the gradient falls below
-        ``1e-7`` of the first one. Returns the Newton and conjugate-gradient steps taken.
+        ``1e-7`` of the first one. ``cg_op``: the operator of the CG's Hessian products and
+        preconditioner (``op`` if ``None``; the same map in a lower precision steers only the
+        step's direction: the decision values, the gradient and the objective use ``op``).
+        Returns the Newton and conjugate-gradient steps taken.
         """
+        cg_op = op if cg_op is None else cg_op
         eps = 1e-6  # keeps the intercept's direction positive definite
         V, b = self.V_, self.intercept_
         f = op.forward(V) + b
@@ -562,13 +582,13 @@ class FastSVM:
             # the gradient is [V, eps b] + Phi^T (D f - R) with R = c1 a1 - c0 a0
             G = D * f - (c1 * a1 - c0 * a0)
             gV, gb = V + op.adjoint(G), eps * b + float(G.sum())
-            M_V = 1.0 + op.diagonal(D)
+            M_V = 1.0 + cg_op.diagonal(D)
             M_b = eps + float(D.sum())
             gnorm = np.sqrt(float(np.vdot(gV, gV)) + gb * gb)
             g_first = gnorm if g_first is None else g_first
             if gnorm <= 1e-7 * g_first or gnorm <= 1e-12:
                 break
-            dV, db, n_cg = self._pcg((D, op, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm)
+            dV, db, n_cg = self._pcg((D, cg_op, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm)
             cg_total += n_cg
             # backtracking on the exact (piecewise quadratic, convex) objective; f is affine in t
             df = op.forward(dV) + db
@@ -618,21 +638,23 @@ class FastSVM:
         rV, rb = -gV, -gb
         zV, zb = rV / M_V, rb / M_b
         pV, pb = zV.copy(), zb
+        tmp = np.empty_like(gV)  # the vector updates run in place, in the same operations
         rz = float(np.vdot(rV, zV)) + rb * zb
         steps = 0
         for _ in range(max_cg):
             qV, qb = FastSVM._hess_product(system, pV, pb)
             alpha = rz / (float(np.vdot(pV, qV)) + pb * qb)
-            dV += alpha * pV
+            dV += np.multiply(alpha, pV, out=tmp)  # d += alpha p
             db += alpha * pb
-            rV -= alpha * qV
+            rV -= np.multiply(alpha, qV, out=tmp)  # r -= alpha q
             rb -= alpha * qb
             steps += 1
             if np.sqrt(float(np.vdot(rV, rV)) + rb * rb) <= stop:
                 break
-            zV, zb = rV / M_V, rb / M_b
+            zV, zb = np.divide(rV, M_V, out=zV), rb / M_b
             rz_new = float(np.vdot(rV, zV)) + rb * zb
-            pV = zV + (rz_new / rz) * pV
+            pV *= rz_new / rz  # p = z + beta p
+            pV += zV
             pb = zb + (rz_new / rz) * pb
             rz = rz_new
         return dV, db, steps

@@ -141,15 +141,18 @@ def posterior_target(
         score = 4.0 * P * (1.0 - P)
     else:
         score = 0.5 * (P + 4.0 * P * (1.0 - P))
+    # score is a fresh array from here on (the clip's copy or a product): updated in place
     if config.novelty is not None and contacts is not None:
-        score = score / (1.0 + contacts / config.novelty)
+        damp = np.divide(contacts, config.novelty)
+        damp += 1.0
+        score /= damp  # score / (1 + rho / novelty)
     if config.band is not None and solid is not None and solid.any():
         # depth inside the solid; the free ring of the grown box around it holds the nearest
-        # free cell of every solid cell, so the transform on the box is exact
+        # free cell of every solid cell, so the transform on the box is exact, and outside
+        # the box the depth is 0 and the factor 1
         box = bounding_box(solid)
-        depth = np.zeros(grid.shape)
-        depth[box] = distance_transform_edt(solid[box], sampling=grid.spacing)
-        score = score * np.exp(-((depth / config.band) ** 2))
+        depth = distance_transform_edt(solid[box], sampling=grid.spacing)
+        score[box] *= np.exp(-((depth / config.band) ** 2))
     Phi = normalize_density(score, grid)
     if config.uniform > 0:
         Phi = (1.0 - config.uniform) * Phi + config.uniform / (grid.size * grid.cell_volume)
