@@ -10,7 +10,7 @@ import pytest
 from ergoprobe.config import RunConfig
 from ergoprobe.errors import ConfigError
 from ergoprobe.estimate import EstimatorConfig, FastSVM
-from ergoprobe.estimate.svm import GridOperator, SampledOperator
+from ergoprobe.estimate.svm import PRECISIONS, GridOperator, SampledOperator
 from ergoprobe.grid import Grid
 
 BOX = np.array([[0.0, 1.0]] * 3)
@@ -54,6 +54,58 @@ def test_sampled_products_equal_the_grid_products_on_the_sampled_cells(shape):
     np.testing.assert_allclose(sampled.adjoint(r), grid.adjoint(full.reshape(shape)), rtol=1e-12, atol=1e-12)
     full[cells] = np.abs(r)
     np.testing.assert_allclose(sampled.diagonal(np.abs(r)), grid.diagonal(full.reshape(shape)), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("shape", [(12, 10, 9), (14, 8)])
+def test_sampled_products_skip_empty_rows_and_round_in_float32(shape):
+    """Cells in a corner of the grid: most rows of the leading axes hold none and are skipped."""
+    rng = np.random.default_rng(2)
+    P = [rng.standard_normal((n, max(2, n - 3))) for n in shape]
+    sub = np.zeros(shape, dtype=bool)
+    sub[tuple(slice(2, n // 2 + 1) for n in shape)] = True
+    sub &= rng.random(shape) < 0.5
+    cells = np.flatnonzero(sub)
+    grid, sampled = GridOperator(P), SampledOperator(P, cells)
+    assert sampled.lead == tuple(np.unique(i).size for i in np.unravel_index(cells, shape)[:-1])
+    assert sampled.lead[0] < shape[0]
+    V = rng.standard_normal(tuple(p.shape[1] for p in P))
+    r = rng.standard_normal(len(cells))
+    full = np.zeros(int(np.prod(shape)))
+    full[cells] = r
+    single = sampled.astype(np.float32)
+    for op, tol in ((sampled, 1e-12), (single, 1e-5)):
+        f_ref = grid.forward(V).ravel()[cells]
+        np.testing.assert_allclose(op.forward(V), f_ref, atol=tol * np.abs(f_ref).max())
+        a_ref = grid.adjoint(full.reshape(shape))
+        np.testing.assert_allclose(op.adjoint(r), a_ref, atol=tol * np.abs(a_ref).max())
+        assert op.forward(V).dtype == np.float64 and op.adjoint(r).dtype == np.float64
+    assert sampled.P[0].dtype == np.float64  # the copy in float32 left the operator alone
+
+
+def test_store_keeps_its_sampled_cells_and_totals(torus_samples):
+    X, y = torus_samples
+    store = FastSVM(sigma=0.12, cell=0.05, bounds=BOX).partial_fit(X[:5], y[:5]).store_
+    for j in range(5, 900, 37):
+        store.add(X[j : j + 37], y[j : j + 37])
+    n0, n1 = store.images()
+    np.testing.assert_array_equal(store.cells, np.flatnonzero((n0 + n1).ravel() > 0))
+    np.testing.assert_array_equal(store.totals, [n0.sum(), n1.sum()])
+
+
+def test_float32_conjugate_gradients_keep_the_fit(torus_samples):
+    """``svm.precision_3d = "float32"``: the CG's products rounded, the gradient, the decision
+    values and the objective in float64; the converged fit stays within 1e-3 of float64's
+    (the rounded directions end the line searches a little earlier: 1.3e-4 here)."""
+    X, y = torus_samples
+    fits = [FastSVM(sigma=0.12, cell=0.04, bounds=BOX, operator="sampled", precision=p).fit(X, y) for p in PRECISIONS]
+    g = Grid(BOX, (16, 16, 16))
+    np.testing.assert_allclose(fits[0].grid_proba(g), fits[1].grid_proba(g), atol=1e-3)
+    assert EstimatorConfig().precision_for(3) == "float64"
+    assert EstimatorConfig(precision_3d="float32").precision_for(2) == "float64"
+    with pytest.raises(ConfigError, match=r"svm\.precision_3d"):
+        EstimatorConfig(precision_3d="float16")
+    with pytest.raises(ValueError, match="precision"):
+        FastSVM(precision="half")
 
 
 def test_sampled_path_gives_the_iterates_of_the_grid_path(torus_samples):

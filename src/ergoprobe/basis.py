@@ -145,6 +145,11 @@ class FourierBasis:
             dcos.append(-self.omega[i] * np.sin(arg))
         return cos, dcos
 
+    def cos_tables(self, x: Points) -> list[Array]:
+        """The ``cos`` half of :meth:`tables` alone (the same numbers): ``n`` arrays ``(m, K_i)``."""
+        x = np.atleast_2d(x)
+        return [np.cos(np.multiply.outer(x[:, i] - self.low[i], self.omega[i])) for i in range(self.n)]
+
     def F(self, x: Points) -> Array:
         """Basis functions at points.
 
@@ -158,7 +163,7 @@ class FourierBasis:
         numpy.ndarray
             ``(m, K_1, ..., K_n)``.
         """
-        cos, _ = self.tables(x)
+        cos = self.cos_tables(x)
         out = cos[0]
         for c in cos[1:]:
             out = out[..., None] * c[:, *([None] * (out.ndim - 1)), :]
@@ -202,8 +207,7 @@ class FourierBasis:
         numpy.ndarray
             ``(K_1, ..., K_n)``.
         """
-        cos, _ = self.tables(x)
-        return outer_sum(cos, weights) / self.h_k
+        return outer_sum(self.cos_tables(x), weights) / self.h_k
 
     def grad_dot(self, x: Points, W: Coeffs) -> Points:
         """``sum_k W_k grad F_k(x_t)`` for every point, separably.

@@ -16,7 +16,7 @@ from __future__ import annotations
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-from scipy.ndimage import binary_fill_holes, distance_transform_edt
+from scipy.ndimage import distance_transform_edt, label
 
 from ergoprobe._types import Array, GridValues, Points
 from ergoprobe.grid import Grid
@@ -162,8 +162,26 @@ def shape_mask(values: GridValues, level: float = 0.5, fill: bool = True) -> np.
         return m
     box = bounding_box(m)
     if box is not None:  # an enclosed hole lies inside the solid's box: fill only there
-        m[box] = binary_fill_holes(m[box])
+        m[box] = fill_holes(m[box])
     return m
+
+
+def fill_holes(mask: np.ndarray) -> np.ndarray:
+    """``scipy.ndimage.binary_fill_holes(mask)`` (face connectivity) in one labelling pass.
+
+    The free cells fall into face-connected components; those with no cell on the array's
+    faces cannot reach the outside and are holes. The same set as the iterated dilation of
+    ``binary_fill_holes`` (tested), at a fraction of its cost on a 3D solid.
+    """
+    lab, n = label(~mask)
+    if n == 0:
+        return mask.copy()
+    outside = np.zeros(n + 1, dtype=bool)
+    for ax in range(mask.ndim):
+        outside[np.take(lab, 0, axis=ax)] = True
+        outside[np.take(lab, -1, axis=ax)] = True
+    outside[0] = False  # label 0: the cells of the mask
+    return ~outside[lab]
 
 
 def bounding_box(mask: np.ndarray, pad: int = 1) -> tuple[slice, ...] | None:
@@ -256,7 +274,6 @@ def within_reach(mask: np.ndarray, seen: np.ndarray, grid: Grid, radius: float) 
         return np.zeros(grid.shape, dtype=bool)
     near = distance_transform_edt(~occupied, sampling=grid.spacing) <= radius
     return shape_mask((mask & near).astype(float), 0.5)
-
 
 
 def smooth_sum(values: GridValues, grid: Grid, width: float) -> GridValues:

@@ -300,16 +300,16 @@ class SampledOperator:
 
     def forward(self, V: np.ndarray) -> np.ndarray:
         T = self._lead(V).reshape(-1, V.shape[-1])
-        return np.einsum("cz,cz->c", T[self.line], self.last).astype(np.float64)
+        return np.einsum("cz,cz->c", T[self.line], self.last).astype(np.float64, copy=False)
 
     def _back(self, r: np.ndarray, last: np.ndarray, Pt: list[Array]) -> np.ndarray:
         self.S.data = np.asarray(r, dtype=self.dtype)  # the cells are sorted by line, so CSR order is cell order
         U = self.S @ last  # (lines, r_n): each line's cells summed
         if len(Pt) == 1:
-            return (Pt[0] @ U).astype(np.float64)
+            return (Pt[0] @ U).astype(np.float64, copy=False)
         N1, N2, rn = *self.lead, last.shape[1]
         W = (Pt[0] @ U.reshape(N1, N2 * rn)).reshape(-1, N2, rn)  # (r_1, N_2, r_n)
-        return np.matmul(Pt[1], W).astype(np.float64)
+        return np.matmul(Pt[1], W).astype(np.float64, copy=False)
 
     def adjoint(self, r: np.ndarray) -> np.ndarray:
         return self._back(r, self.last, self.Pt)
