@@ -588,10 +588,11 @@ class FastSVM:
             g_first = gnorm if g_first is None else g_first
             if gnorm <= 1e-7 * g_first or gnorm <= 1e-12:
                 break
-            dV, db, n_cg = self._pcg((D, cg_op, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm)
+            dV, db, dF, n_cg = self._pcg((D, cg_op, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm)
             cg_total += n_cg
             # backtracking on the exact (piecewise quadratic, convex) objective; f is affine in t
-            df = op.forward(dV) + db
+            # the CG summed Phi dV from its products (Phi linear) when they were op's own
+            df = (dF if cg_op is op else op.forward(dV)) + db
             t, new = self._backtrack((V, b, f), (dV, db, df), obj, c0, c1, eps)
             if new > obj:
                 break
@@ -613,11 +614,13 @@ class FastSVM:
     @staticmethod
     def _hess_product(
         system: tuple[np.ndarray, GridOperator | SampledOperator, float], V: np.ndarray, b: float
-    ) -> tuple[np.ndarray, float]:
-        """The Newton matrix ``I + Phi^T D Phi`` (``system = (D, Phi, eps)``) applied to ``[V, b]``."""
+    ) -> tuple[np.ndarray, float, np.ndarray]:
+        """The Newton matrix ``I + Phi^T D Phi`` (``system = (D, Phi, eps)``) applied to ``[V, b]``,
+        and ``Phi V`` on the way."""
         D, op, eps = system
-        r = D * (op.forward(V) + b)
-        return V + op.adjoint(r), eps * b + float(r.sum())
+        F = op.forward(V)
+        r = D * (F + b)
+        return V + op.adjoint(r), eps * b + float(r.sum()), F
 
     @staticmethod
     def _pcg(
@@ -627,14 +630,15 @@ class FastSVM:
         precond: tuple[np.ndarray, float],
         max_cg: int,
         stop: float,
-    ) -> tuple[np.ndarray, float, int]:
+    ) -> tuple[np.ndarray, float, np.ndarray, int]:
         """Jacobi-preconditioned CG for the Newton step ``[dV, db]`` from ``(I + Phi^T D Phi) d = -[gV, gb]``.
 
         ``precond = (M_V, M_b)`` the Hessian's diagonal; at most ``max_cg`` steps or until the
-        residual norm falls to ``stop``. Returns ``dV, db`` and the CG steps taken.
+        residual norm falls to ``stop``. Returns ``dV, db``, ``Phi dV`` (summed from the
+        products' ``Phi p``, which saves the line search a product) and the CG steps taken.
         """
         M_V, M_b = precond
-        dV, db = np.zeros_like(gV), 0.0
+        dV, db, dF = np.zeros_like(gV), 0.0, 0.0
         rV, rb = -gV, -gb
         zV, zb = rV / M_V, rb / M_b
         pV, pb = zV.copy(), zb
@@ -642,10 +646,11 @@ class FastSVM:
         rz = float(np.vdot(rV, zV)) + rb * zb
         steps = 0
         for _ in range(max_cg):
-            qV, qb = FastSVM._hess_product(system, pV, pb)
+            qV, qb, Fp = FastSVM._hess_product(system, pV, pb)
             alpha = rz / (float(np.vdot(pV, qV)) + pb * qb)
             dV += np.multiply(alpha, pV, out=tmp)  # d += alpha p
             db += alpha * pb
+            dF = dF + alpha * Fp  # Phi d
             rV -= np.multiply(alpha, qV, out=tmp)  # r -= alpha q
             rb -= alpha * qb
             steps += 1
@@ -657,7 +662,7 @@ class FastSVM:
             pV += zV
             pb = zb + (rz_new / rz) * pb
             rz = rz_new
-        return dV, db, steps
+        return dV, db, dF, steps
 
     @staticmethod
     def _backtrack(
