@@ -170,11 +170,12 @@ class CellStore:
             return
         idx = self.grid.cell_index(X)
         lab = y.astype(np.int64)
+        fresh = np.unique(idx[self.count[0, idx] + self.count[1, idx] == 0])  # cells new to the store
         np.add.at(self.count, (lab, idx), 1.0)
-        for i in range(self.grid.n):
-            np.add.at(self.sum[i], (lab, idx), X[:, i])
+        np.add.at(self.sum, (slice(None), lab, idx), X.T)  # every axis in one call
         self.n_samples += X.shape[0]
-        self.cells = np.union1d(self.cells, idx)
+        if fresh.size:
+            self.cells = np.insert(self.cells, np.searchsorted(self.cells, fresh), fresh)
         self.totals += np.bincount(lab, minlength=2)
 
     def points(self) -> tuple[Points, Array, Array]:
@@ -264,9 +265,11 @@ class SampledOperator:
         shape = tuple(p.shape[0] for p in P)
         idx = np.unravel_index(cells, shape)
         self.cells, self.dtype = cells, np.dtype(np.float64)
-        # the rows of each leading axis that hold a sampled cell; the others are skipped
-        self.rows = [np.unique(i) for i in idx[:-1]]
-        local = [np.searchsorted(rows, i) for rows, i in zip(self.rows, idx[:-1], strict=True)]
+        # the rows of each leading axis that hold a sampled cell (the others are skipped) and
+        # each cell's place among them
+        held = [np.bincount(i, minlength=n) > 0 for i, n in zip(idx[:-1], shape, strict=False)]
+        self.rows = [np.flatnonzero(h) for h in held]
+        local = [(np.cumsum(h) - 1)[i] for h, i in zip(held, idx[:-1], strict=True)]
         self.lead = tuple(len(rows) for rows in self.rows)
         self.P = [np.ascontiguousarray(p[rows], dtype=self.dtype) for p, rows in zip(P, self.rows, strict=False)]
         self.Pt = [p.T.copy() for p in self.P]
@@ -274,7 +277,8 @@ class SampledOperator:
         # (m,) the cell's grid line; the cells are sorted, so the lines are too
         self.line = np.ravel_multi_index(local, self.lead)
         m, n_lines = len(cells), int(np.prod(self.lead))
-        indptr = np.searchsorted(self.line, np.arange(n_lines + 1))
+        indptr = np.zeros(n_lines + 1, dtype=np.int64)
+        np.cumsum(np.bincount(self.line, minlength=n_lines), out=indptr[1:])
         self.S = csr_matrix((np.ones(m, dtype=self.dtype), np.arange(m), indptr), shape=(n_lines, m))
         self.last = np.ascontiguousarray(P[-1][idx[-1]], dtype=self.dtype)  # (m, r_n)
         self.last2 = self.last * self.last
