@@ -100,7 +100,8 @@ def test_float32_conjugate_gradients_keep_the_fit(torus_samples):
     fits = [FastSVM(sigma=0.12, cell=0.04, bounds=BOX, operator="sampled", precision=p).fit(X, y) for p in PRECISIONS]
     g = Grid(BOX, (16, 16, 16))
     np.testing.assert_allclose(fits[0].grid_proba(g), fits[1].grid_proba(g), atol=1e-3)
-    assert EstimatorConfig().precision_for(3) == "float64"
+    assert EstimatorConfig().precision_for(3) == "float32"
+    assert EstimatorConfig(precision_3d="float64").precision_for(3) == "float64"
     assert EstimatorConfig(precision_3d="float32").precision_for(2) == "float64"
     with pytest.raises(ConfigError, match=r"svm\.precision_3d"):
         EstimatorConfig(precision_3d="float16")

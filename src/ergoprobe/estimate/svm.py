@@ -88,10 +88,13 @@ class EstimatorConfig:
         50 columns per axis at ``sigma_3d = 0.12`` instead of 28 and moves the converged
         posterior of the 40 s torus by at most 5e-5.
     precision_3d
-        In 3D, the precision of the products on the sampled cells (:class:`SampledOperator`):
-        ``float32`` halves their cost and rounds them to about ``1e-7`` of their size (the
-        iterate, the intercept and the Platt fit stay float64); ``float64`` for the
-        unrounded products. 2D and the whole-grid path always use float64.
+        In 3D, the precision of the conjugate-gradient steps' products on the sampled cells
+        (:class:`SampledOperator`): ``float32`` makes them about 1.7 times cheaper and rounds
+        them to about ``1e-7`` of their size; they only steer the Newton direction, while the
+        decision values, the gradient, the objective, the iterate and the Platt fit stay
+        float64. It moved the 40 s torus run's streamed posterior by 3e-6 on average and gave
+        a median volume IoU of 0.876 over 10 random starts against 0.847 for ``float64``
+        (docs/3d.md). 2D and the whole-grid path always use float64.
     """
 
     sigma: float = field(default=0.07, metadata=rule(ge=1e-6))
@@ -103,7 +106,7 @@ class EstimatorConfig:
     operator: str = "auto"
     cg_steps_3d: int | None = field(default=None, metadata=rule(ge=1, le=10_000))
     rank_tol_3d: float | None = field(default=1e-6, metadata=rule(gt=0, lt=1))
-    precision_3d: str = "float64"
+    precision_3d: str = "float32"
 
     def __post_init__(self) -> None:
         check_instance(self, "svm.")  # types and the ranges declared on the fields
@@ -361,8 +364,9 @@ class FastSVM:
         loss weight) or ``"auto"``: sampled in 3D while those cells are at most
         ``sampled_share`` of the grid.
     precision
-        ``"float64"`` or ``"float32"``: the precision of the sampled-cell products
-        (:class:`SampledOperator`); the whole-grid path is always float64.
+        ``"float64"`` or ``"float32"``: the precision of the conjugate-gradient steps'
+        products on the sampled cells (:class:`SampledOperator`); everything else, and the
+        whole-grid path, is float64.
 
     Attributes
     ----------
