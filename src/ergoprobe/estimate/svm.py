@@ -29,6 +29,7 @@ Depends on numpy and scipy (sparse).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -50,6 +51,7 @@ if TYPE_CHECKING:
 
 WEIGHTS = ("count", "balanced", "sqrt", "one")
 OPERATORS = ("auto", "grid", "sampled")
+PRECISIONS = ("float64", "float32")
 CG_STEPS = 10  # conjugate-gradient steps of one streaming update (2D)
 RANK_TOL = 1e-9  # relative eigenvalue cut of the per-axis feature maps (2D)
 
@@ -85,6 +87,14 @@ class EstimatorConfig:
         dropped from the feature map (2D: ``1e-9``; ``None``: as in 2D). ``1e-6`` keeps 22 of
         50 columns per axis at ``sigma_3d = 0.12`` instead of 28 and moves the converged
         posterior of the 40 s torus by at most 5e-5.
+    precision_3d
+        In 3D, the precision of the conjugate-gradient steps' products on the sampled cells
+        (:class:`SampledOperator`): ``float32`` makes them about 1.7 times cheaper and rounds
+        them to about ``1e-7`` of their size; they only steer the Newton direction, while the
+        decision values, the gradient, the objective, the iterate and the Platt fit stay
+        float64. It moved the 40 s torus run's streamed posterior by 3e-6 on average and gave
+        a median volume IoU of 0.876 over 10 random starts against 0.847 for ``float64``
+        (docs/3d.md). 2D and the whole-grid path always use float64.
     """
 
     sigma: float = field(default=0.07, metadata=rule(ge=1e-6))
@@ -96,6 +106,7 @@ class EstimatorConfig:
     operator: str = "auto"
     cg_steps_3d: int | None = field(default=None, metadata=rule(ge=1, le=10_000))
     rank_tol_3d: float | None = field(default=1e-6, metadata=rule(gt=0, lt=1))
+    precision_3d: str = "float32"
 
     def __post_init__(self) -> None:
         check_instance(self, "svm.")  # types and the ranges declared on the fields
@@ -103,6 +114,10 @@ class EstimatorConfig:
             raise ConfigError(f"must be one of {', '.join(WEIGHTS)}, got {self.weight!r}", key="svm.weight")
         if self.operator not in OPERATORS:
             raise ConfigError(f"must be one of {', '.join(OPERATORS)}, got {self.operator!r}", key="svm.operator")
+        if self.precision_3d not in PRECISIONS:
+            raise ConfigError(
+                f"must be one of {', '.join(PRECISIONS)}, got {self.precision_3d!r}", key="svm.precision_3d"
+            )
         c = self.cg_steps_3d
         if c is not None and (isinstance(c, bool) or not isinstance(c, int) or c < 1):
             raise ConfigError(f"must be a positive integer or null, got {c!r}", key="svm.cg_steps_3d")
@@ -118,6 +133,10 @@ class EstimatorConfig:
     def rank_tol_for(self, dim: int) -> float:
         """Relative eigenvalue cut of the per-axis feature maps in a ``dim``-dimensional scene."""
         return self.rank_tol_3d if dim == 3 and self.rank_tol_3d is not None else RANK_TOL
+
+    def precision_for(self, dim: int) -> str:
+        """Precision of the products on the sampled cells in a ``dim``-dimensional scene."""
+        return self.precision_3d if dim == 3 else "float64"
 
     def cg_steps_for(self, dim: int) -> int:
         """Conjugate-gradient steps of one streaming update in a ``dim``-dimensional scene."""
@@ -142,6 +161,11 @@ class CellStore:
         self.count = np.zeros((2, grid.size))
         self.sum = np.zeros((grid.n, 2, grid.size))  # axis-major: each sum[i] is contiguous
         self.n_samples = 0
+        #: ``(p,)`` sorted flat indices of the cells that hold a sample, kept as samples come
+        #: (a scan of the whole grid per update would cost more than the sampled-cell fit)
+        self.cells = np.empty(0, dtype=np.int64)
+        #: ``(2,)`` samples per label
+        self.totals = np.zeros(2)
 
     def add(self, X: Points, y: Array) -> None:
         """Add samples ``X`` ``(m, n)`` with labels ``y`` ``(m,)``."""
@@ -149,10 +173,13 @@ class CellStore:
             return
         idx = self.grid.cell_index(X)
         lab = y.astype(np.int64)
+        fresh = np.unique(idx[self.count[0, idx] + self.count[1, idx] == 0])  # cells new to the store
         np.add.at(self.count, (lab, idx), 1.0)
-        for i in range(self.grid.n):
-            np.add.at(self.sum[i], (lab, idx), X[:, i])
+        np.add.at(self.sum, (slice(None), lab, idx), X.T)  # every axis in one call
         self.n_samples += X.shape[0]
+        if fresh.size:
+            self.cells = np.insert(self.cells, np.searchsorted(self.cells, fresh), fresh)
+        self.totals += np.bincount(lab, minlength=2)
 
     def points(self) -> tuple[Points, Array, Array]:
         """Training set: mean positions ``(p, n)``, labels ``(p,)`` and counts ``(p,)``."""
@@ -219,10 +246,12 @@ class SampledOperator:
 
     Every other cell has zero loss weight, so it adds nothing to the objective, its gradient
     or its Hessian: the Newton iteration on these cells alone is the one on the whole grid.
-    The product runs densely over the leading axes (small: ``N_1 x r_2 x r_3`` then
-    ``N_1 x N_2 x r_3``) and only at the sampled cells along the last axis, where the dense
-    product costs most (``N^3 r``). The adjoint sums each grid line's cells
-    (a sparse line-by-cell matrix) before the dense products back.
+    The product runs densely over the leading axes, on their grid rows that hold a sampled
+    cell only (small: ``r_1 x N_2 x r_3`` then ``N_1 x N_2 x r_3``, with ``N_i`` those rows),
+    and only at the sampled cells along the last axis, where the dense product costs most
+    (``N^3 r``). The adjoint sums each grid line's cells (a sparse line-by-cell matrix)
+    before the dense products back. Each dense stage is one matrix product plus one stack
+    of small ones, the larger as the single product.
 
     Parameters
     ----------
@@ -230,32 +259,64 @@ class SampledOperator:
         ``(N_i, r_i)`` per-axis feature maps.
     cells
         ``(m,)`` sorted flat indices of the sampled cells in the grid of shape ``(N_1, ..., N_n)``.
+
+    :meth:`astype` gives the same operator in another precision (its inputs cast, its
+    results float64).
     """
 
     def __init__(self, P: list[Array], cells: np.ndarray):
         shape = tuple(p.shape[0] for p in P)
         idx = np.unravel_index(cells, shape)
-        self.cells, self.P, self.lead = cells, P, shape[:-1]
-        self.Pt = [p.T.copy() for p in P[:-1]]
-        self.Pt2 = [(p * p).T.copy() for p in P[:-1]]
-        self.line = np.ravel_multi_index(idx[:-1], self.lead)  # (m,) the cell's grid line
+        self.cells, self.dtype = cells, np.dtype(np.float64)
+        # the rows of each leading axis that hold a sampled cell (the others are skipped) and
+        # each cell's place among them
+        held = [np.bincount(i, minlength=n) > 0 for i, n in zip(idx[:-1], shape, strict=False)]
+        self.rows = [np.flatnonzero(h) for h in held]
+        local = [(np.cumsum(h) - 1)[i] for h, i in zip(held, idx[:-1], strict=True)]
+        self.lead = tuple(len(rows) for rows in self.rows)
+        self.P = [np.ascontiguousarray(p[rows], dtype=self.dtype) for p, rows in zip(P, self.rows, strict=False)]
+        self.Pt = [p.T.copy() for p in self.P]
+        self.Pt2 = [(p * p).T.copy() for p in self.P]
+        # (m,) the cell's grid line; the cells are sorted, so the lines are too
+        self.line = np.ravel_multi_index(local, self.lead)
         m, n_lines = len(cells), int(np.prod(self.lead))
-        indptr = np.searchsorted(self.line, np.arange(n_lines + 1))
-        self.S = csr_matrix((np.ones(m), np.arange(m), indptr), shape=(n_lines, m))
-        self.last = np.ascontiguousarray(P[-1][idx[-1]])  # (m, r_n)
+        indptr = np.zeros(n_lines + 1, dtype=np.int64)
+        np.cumsum(np.bincount(self.line, minlength=n_lines), out=indptr[1:])
+        self.S = csr_matrix((np.ones(m, dtype=self.dtype), np.arange(m), indptr), shape=(n_lines, m))
+        self.last = np.ascontiguousarray(P[-1][idx[-1]], dtype=self.dtype)  # (m, r_n)
         self.last2 = self.last * self.last
 
+    def astype(self, dtype: type) -> SampledOperator:
+        """This operator with its products in ``dtype`` (``numpy.float32`` halves their
+        cost and rounds them to about ``1e-7`` of their size); it shares the index structure."""
+        out = copy.copy(self)
+        out.dtype = np.dtype(dtype)
+        for name in ("P", "Pt", "Pt2"):
+            setattr(out, name, [m.astype(out.dtype) for m in getattr(self, name)])
+        out.last, out.last2 = self.last.astype(out.dtype), self.last2.astype(out.dtype)
+        out.S = self.S.astype(out.dtype)  # its own data array: _back writes into it
+        return out
+
+    def _lead(self, V: np.ndarray) -> np.ndarray:
+        """``(lines, r_n)``: ``V`` times the leading axes' maps, on their sampled rows."""
+        V = V.astype(self.dtype, copy=False)
+        if V.ndim == 2:
+            return self.P[0] @ V
+        W = np.matmul(self.P[1], V)  # (r_1, N_2, r_3)
+        return self.P[0] @ W.reshape(V.shape[0], -1)  # (N_1, N_2 r_3)
+
     def forward(self, V: np.ndarray) -> np.ndarray:
-        T = _lead_products(V, self.P[:-1]).reshape(-1, V.shape[-1])
-        return np.einsum("cz,cz->c", T[self.line], self.last)
+        T = self._lead(V).reshape(-1, V.shape[-1])
+        return np.einsum("cz,cz->c", T[self.line], self.last).astype(np.float64, copy=False)
 
     def _back(self, r: np.ndarray, last: np.ndarray, Pt: list[Array]) -> np.ndarray:
-        self.S.data = r  # the cells are sorted by line, so CSR order is cell order
-        U = (self.S @ last).reshape(*self.lead, last.shape[1])  # each line's cells summed
+        self.S.data = np.asarray(r, dtype=self.dtype)  # the cells are sorted by line, so CSR order is cell order
+        U = self.S @ last  # (lines, r_n): each line's cells summed
         if len(Pt) == 1:
-            return Pt[0] @ U
-        T = np.matmul(Pt[1], U)  # (N_1, r_2, r_3)
-        return (Pt[0] @ T.reshape(T.shape[0], -1)).reshape(Pt[0].shape[0], *T.shape[1:])
+            return (Pt[0] @ U).astype(np.float64, copy=False)
+        N1, N2, rn = *self.lead, last.shape[1]
+        W = (Pt[0] @ U.reshape(N1, N2 * rn)).reshape(-1, N2, rn)  # (r_1, N_2, r_n)
+        return np.matmul(Pt[1], W).astype(np.float64, copy=False)
 
     def adjoint(self, r: np.ndarray) -> np.ndarray:
         return self._back(r, self.last, self.Pt)
@@ -302,6 +363,10 @@ class FastSVM:
         hold samples (:class:`SampledOperator`; the same iterates, as every other cell has zero
         loss weight) or ``"auto"``: sampled in 3D while those cells are at most
         ``sampled_share`` of the grid.
+    precision
+        ``"float64"`` or ``"float32"``: the precision of the conjugate-gradient steps'
+        products on the sampled cells (:class:`SampledOperator`); everything else, and the
+        whole-grid path, is float64.
 
     Attributes
     ----------
@@ -343,6 +408,7 @@ class FastSVM:
         exact_share: float = 0.05,
         operator: str = "auto",
         sampled_share: float = 0.3,
+        precision: str = "float64",
     ):
         if weight not in WEIGHTS:
             raise ValueError(f"weight must be one of {', '.join(WEIGHTS)}, got {weight!r}")
@@ -363,6 +429,9 @@ class FastSVM:
             raise ValueError(f"operator must be one of {', '.join(OPERATORS)}, got {operator!r}")
         self.operator = operator
         self.sampled_share = float(sampled_share)
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+        self.precision = precision
         self._reset()
 
     def _reset(self) -> None:
@@ -373,6 +442,7 @@ class FastSVM:
         self._platt: tuple[float, float] | None = None
         self._ext: dict[tuple, list[Array]] = {}
         self._sampled: SampledOperator | None = None
+        self._sampled_cg: SampledOperator | None = None  # the same, in the CG's precision
 
     # -- data ----------------------------------------------------------------------------------
     def _setup(self, X: Points) -> CellStore:
@@ -395,7 +465,7 @@ class FastSVM:
             self.V_ = np.zeros(tuple(P.shape[1] for P in self.P_))
             self.intercept_ = -1.0
             self._ext = {}
-            self._sampled = None
+            self._sampled = self._sampled_cg = None
         return self.store_
 
     def fit(self, X: Points, y: Array) -> FastSVM:
@@ -438,19 +508,18 @@ class FastSVM:
     def _refit(self, exact: bool) -> FastSVM:
         store = self.store_
         assert store is not None
-        n0, n1 = store.images()
-        n_pos, n_all = float(n1.sum()), float(n0.sum() + n1.sum())
+        n_pos, n_all = float(store.totals[1]), float(store.totals.sum())
         if not (0 < n_pos < n_all):
             self.fitted_ = False
             self.rate_ = (n_pos + 1.0) / (n_all + 2.0)
             return self
-        w0, w1 = self._weights(n0, n1)
-        op, w0, w1 = self._operator(n0 + n1, w0, w1)
+        op, w0, w1 = self._operator(store)
         if exact:
             budget = (50, 10 * max(self.V_.shape), 1e-2)
         else:
             budget = (self.newton_steps, self.cg_steps, self.tol)
-        self.newton_steps_, self.cg_steps_ = self._newton(op, self.C * w0, self.C * w1, *budget)
+        cg_op = self._sampled_cg if op is self._sampled else op
+        self.newton_steps_, self.cg_steps_ = self._newton(op, self.C * w0, self.C * w1, *budget, cg_op=cg_op)
         self.fitted_ = True
         f = self.f_train_
         pos, neg = w1 > 0, w0 > 0
@@ -462,27 +531,27 @@ class FastSVM:
         self.n_train_ = int(pos.sum() + neg.sum())
         return self
 
-    def _operator(
-        self, counts: GridValues, w0: GridValues, w1: GridValues
-    ) -> tuple[GridOperator | SampledOperator, np.ndarray, np.ndarray]:
-        """The feature map the Newton iteration uses, with the loss weights on its cells.
+    def _operator(self, store: CellStore) -> tuple[GridOperator | SampledOperator, np.ndarray, np.ndarray]:
+        """The feature map the Newton iteration uses, with the loss weights ``w0, w1`` on its cells.
 
         ``operator = "auto"``: on the sampled cells alone in 3D while they are at most
         ``sampled_share`` of the grid (the dense grid product costs ``N^3 r``, the sampled
-        one about ``N^2 r^2`` plus ``m r``), else on the whole grid.
+        one about ``N^2 r^2`` plus ``m r``), else on the whole grid. The sampled path reads
+        the counts of its cells only, never the whole grid.
         """
-        cells = np.flatnonzero(counts.ravel() > 0)
+        cells, grid = store.cells, store.grid
         mode = self.operator
         if mode == "auto":
-            sparse = counts.ndim == 3 and cells.size <= self.sampled_share * counts.size
+            sparse = grid.n == 3 and cells.size <= self.sampled_share * grid.size
             mode = "sampled" if sparse else "grid"
         self.operator_ = mode
         if mode == "grid":
-            return GridOperator(self.P_), w0, w1
+            return GridOperator(self.P_), *self._weights(*store.images())
         op = self._sampled
         if op is None or not np.array_equal(op.cells, cells):  # new cells: a new structure
             op = self._sampled = SampledOperator(self.P_, cells)
-        return op, w0.ravel()[cells], w1.ravel()[cells]
+            self._sampled_cg = op if self.precision == "float64" else op.astype(np.dtype(self.precision))
+        return op, *self._weights(store.count[0, cells], store.count[1, cells])
 
     def _newton(
         self,
@@ -492,14 +561,19 @@ class FastSVM:
         max_newton: int,
         max_cg: int,
         tol: float,
+        cg_op: GridOperator | SampledOperator | None = None,
     ) -> tuple[int, int]:
         """Minimise ``|V|^2/2 + eps b^2/2 + sum c1 (1 - f)_+^2/2 + c0 (1 + f)_+^2/2`` from the current iterate.
 
         ``f = V x_i P_i + b`` on the operator's cells (``op.forward``); ``c0, c1`` the per-cell
         loss weights there. At most ``max_newton`` Newton steps, each with at most ``max_cg``
         CG steps or to the residual ``tol |gradient|``; converged when the gradient falls below
-        ``1e-7`` of the first one. Returns the Newton and conjugate-gradient steps taken.
+        ``1e-7`` of the first one. ``cg_op``: the operator of the CG's Hessian products and
+        preconditioner (``op`` if ``None``; the same map in a lower precision steers only the
+        step's direction: the decision values, the gradient and the objective use ``op``).
+        Returns the Newton and conjugate-gradient steps taken.
         """
+        cg_op = op if cg_op is None else cg_op
         eps = 1e-6  # keeps the intercept's direction positive definite
         V, b = self.V_, self.intercept_
         f = op.forward(V) + b
@@ -516,16 +590,17 @@ class FastSVM:
             # the gradient is [V, eps b] + Phi^T (D f - R) with R = c1 a1 - c0 a0
             G = D * f - (c1 * a1 - c0 * a0)
             gV, gb = V + op.adjoint(G), eps * b + float(G.sum())
-            M_V = 1.0 + op.diagonal(D)
+            M_V = 1.0 + cg_op.diagonal(D)
             M_b = eps + float(D.sum())
             gnorm = np.sqrt(float(np.vdot(gV, gV)) + gb * gb)
             g_first = gnorm if g_first is None else g_first
             if gnorm <= 1e-7 * g_first or gnorm <= 1e-12:
                 break
-            dV, db, n_cg = self._pcg((D, op, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm)
+            dV, db, dF, n_cg = self._pcg((D, cg_op, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm)
             cg_total += n_cg
             # backtracking on the exact (piecewise quadratic, convex) objective; f is affine in t
-            df = op.forward(dV) + db
+            # the CG summed Phi dV from its products (Phi linear) when they were op's own
+            df = (dF if cg_op is op else op.forward(dV)) + db
             t, new = self._backtrack((V, b, f), (dV, db, df), obj, c0, c1, eps)
             if new > obj:
                 break
@@ -547,11 +622,13 @@ class FastSVM:
     @staticmethod
     def _hess_product(
         system: tuple[np.ndarray, GridOperator | SampledOperator, float], V: np.ndarray, b: float
-    ) -> tuple[np.ndarray, float]:
-        """The Newton matrix ``I + Phi^T D Phi`` (``system = (D, Phi, eps)``) applied to ``[V, b]``."""
+    ) -> tuple[np.ndarray, float, np.ndarray]:
+        """The Newton matrix ``I + Phi^T D Phi`` (``system = (D, Phi, eps)``) applied to ``[V, b]``,
+        and ``Phi V`` on the way."""
         D, op, eps = system
-        r = D * (op.forward(V) + b)
-        return V + op.adjoint(r), eps * b + float(r.sum())
+        F = op.forward(V)
+        r = D * (F + b)
+        return V + op.adjoint(r), eps * b + float(r.sum()), F
 
     @staticmethod
     def _pcg(
@@ -561,35 +638,39 @@ class FastSVM:
         precond: tuple[np.ndarray, float],
         max_cg: int,
         stop: float,
-    ) -> tuple[np.ndarray, float, int]:
+    ) -> tuple[np.ndarray, float, np.ndarray, int]:
         """Jacobi-preconditioned CG for the Newton step ``[dV, db]`` from ``(I + Phi^T D Phi) d = -[gV, gb]``.
 
         ``precond = (M_V, M_b)`` the Hessian's diagonal; at most ``max_cg`` steps or until the
-        residual norm falls to ``stop``. Returns ``dV, db`` and the CG steps taken.
+        residual norm falls to ``stop``. Returns ``dV, db``, ``Phi dV`` (summed from the
+        products' ``Phi p``, which saves the line search a product) and the CG steps taken.
         """
         M_V, M_b = precond
-        dV, db = np.zeros_like(gV), 0.0
+        dV, db, dF = np.zeros_like(gV), 0.0, 0.0
         rV, rb = -gV, -gb
         zV, zb = rV / M_V, rb / M_b
         pV, pb = zV.copy(), zb
+        tmp = np.empty_like(gV)  # the vector updates run in place, in the same operations
         rz = float(np.vdot(rV, zV)) + rb * zb
         steps = 0
         for _ in range(max_cg):
-            qV, qb = FastSVM._hess_product(system, pV, pb)
+            qV, qb, Fp = FastSVM._hess_product(system, pV, pb)
             alpha = rz / (float(np.vdot(pV, qV)) + pb * qb)
-            dV += alpha * pV
+            dV += np.multiply(alpha, pV, out=tmp)  # d += alpha p
             db += alpha * pb
-            rV -= alpha * qV
+            dF = dF + alpha * Fp  # Phi d
+            rV -= np.multiply(alpha, qV, out=tmp)  # r -= alpha q
             rb -= alpha * qb
             steps += 1
             if np.sqrt(float(np.vdot(rV, rV)) + rb * rb) <= stop:
                 break
-            zV, zb = rV / M_V, rb / M_b
+            zV, zb = np.divide(rV, M_V, out=zV), rb / M_b
             rz_new = float(np.vdot(rV, zV)) + rb * zb
-            pV = zV + (rz_new / rz) * pV
+            pV *= rz_new / rz  # p = z + beta p
+            pV += zV
             pb = zb + (rz_new / rz) * pb
             rz = rz_new
-        return dV, db, steps
+        return dV, db, dF, steps
 
     @staticmethod
     def _backtrack(
@@ -667,11 +748,15 @@ class FastSVM:
         """``phi_hat`` at the cell centres of a tensor grid by separable products, ``grid.shape``."""
         if not self.fitted_:
             return np.full(grid.shape, -1.0)
-        ext = self._extension(grid)
-        if self.V_.ndim == 3:  # contiguous matrix products: the sums of mode_products, without its copies
-            T = _lead_products(self.V_, ext[:2])
-            return (T.reshape(-1, T.shape[-1]) @ ext[2].T).reshape(grid.shape) + self.intercept_
-        return mode_products(self.V_, ext) + self.intercept_
+        with one_blas_thread():  # small products, as in partial_fit
+            ext = self._extension(grid)
+            if self.V_.ndim == 3:  # contiguous matrix products: the sums of mode_products, without its copies
+                T = _lead_products(self.V_, ext[:2])
+                phi = (T.reshape(-1, T.shape[-1]) @ ext[2].T).reshape(grid.shape)
+            else:
+                phi = mode_products(self.V_, ext)
+        phi += self.intercept_
+        return phi
 
     def grid_proba(self, grid: Grid) -> GridValues:
         """``P(y=1|x)`` at the cell centres of ``grid``, ``grid.shape``."""
@@ -697,4 +782,5 @@ def make_fast_svm(bounds: Array, config: RunConfig) -> FastSVM:
         cg_steps=s.cg_steps_for(dim),
         operator=s.operator,
         rank_tol=s.rank_tol_for(dim),
+        precision=s.precision_for(dim),
     )
