@@ -119,8 +119,10 @@ def test_saved_files_get_the_usual_permissions(tmp_path):
 def test_estimate_is_the_level_set_through_the_surface_contacts():
     # the disc: with the paper's level the grid SVM's estimate shrinks (a probe sliding along
     # the surface reads "no contact" a hair outside it); anchored at the contacts it does not
+    # (without the tangent-line step, which moves the reported boundary off the level set:
+    # tests/test_tangents.py)
     scene = ep.load_scene("circle")
-    anchored = ep.simulate(scene, ep.RunConfig(duration=30.0), seed=0)
+    anchored = ep.simulate(scene, ep.RunConfig(duration=30.0, tangent_width=0.0), seed=0)
     a, m = anchored.arrays, anchored.metrics
     assert m["area_error"] <= 0.025  # the paper's Baxter figure for the disc
     assert m["iou"] >= 0.97

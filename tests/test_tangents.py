@@ -88,3 +88,13 @@ def test_tangent_step_changes_only_the_reported_estimate():
     a = ep.simulate(scene, noisy, seed=1)
     b = ep.simulate(scene, noisy.replace(tangent_width=0.0), seed=1)
     np.testing.assert_array_equal(a.arrays["est_mask"], b.arrays["est_mask"])
+
+
+def test_a_line_away_from_the_solid_adds_no_object():
+    """A contact 0.05 off a disc whose normal points back at it (a wrong or foreign normal):
+    its line's far side would be a new blob beyond the contact; the step only moves the
+    boundaries of what is there."""
+    grid = Grid.regular(np.array([[0.0, 1.0], [0.0, 1.0]]), 100)
+    disc = _disc(grid, np.array([0.5, 0.5]), 0.2)
+    X, N = np.array([[0.5, 0.75]]), np.array([[0.0, -1.0]])
+    np.testing.assert_array_equal(through_tangents(disc, grid, X, N, width=0.01, prior=0.01), disc)

@@ -43,7 +43,8 @@ def test_drawn_surface_is_the_boundary_of_the_estimate(torus_run):
     from scipy.ndimage import binary_dilation, binary_erosion
 
     m = a["est_mask"]
-    boundary = binary_dilation(m, iterations=2) & ~binary_erosion(m, iterations=2)
+    cube = np.ones((3, 3, 3), dtype=bool)  # a cell's 26 neighbours: a tetrahedron's edge may run diagonally
+    boundary = binary_dilation(m, cube) & ~binary_erosion(m, cube)
     assert boundary.reshape(-1)[g.cell_index(v)].all()
 
 

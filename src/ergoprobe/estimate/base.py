@@ -443,4 +443,19 @@ def through_tangents(
     f = (num + prior * sd) / (den + prior)
     out = solid.reshape(-1).copy()
     out[idx] = f <= 0.0
-    return shape_mask(out.reshape(grid.shape).astype(float), 0.5)
+    return _overlapping(shape_mask(out.reshape(grid.shape).astype(float), 0.5), solid)
+
+
+def _overlapping(mask: np.ndarray, solid: np.ndarray) -> np.ndarray:
+    """The connected parts of ``mask`` that meet ``solid`` (both ``grid.shape`` bool): a step
+    that moves a boundary creates no new objects (a line's far side can dip below zero in a
+    cell or two away from the solid)."""
+    from scipy.ndimage import label
+
+    parts, count = label(mask)
+    if count <= 1:
+        return mask
+    keep = np.zeros(count + 1, dtype=bool)
+    keep[np.unique(parts[solid & mask])] = True
+    keep[0] = False
+    return keep[parts]
