@@ -156,3 +156,13 @@ def test_growing_bytes_counts_each_buffer_once():
     a = {"x": x, "sample_pos": x[:, :2], "t": np.zeros(100), "train_X": train, "snap_P": np.zeros((100, 9)),
          "est_P": np.zeros((50, 50))}  # fmt: skip
     assert growing_bytes(a, 100) == x.nbytes + 800 + 300 * 2 * 8
+
+
+def test_a_memory_child_reads_its_own_peak_not_its_parents():
+    """``ru_maxrss`` survives fork and exec: a child of a 400 MB bench once read 400 MB."""
+    from ergoprobe.bench import memory_case
+
+    parent = np.ones(400 * 2**20 // 8)  # 400 MB, touched
+    r = memory_case(0.5, 0.05)
+    assert parent[-1] == 1.0
+    assert r["rss_after_imports_mb"] <= r["peak_rss_mb"] < 300.0

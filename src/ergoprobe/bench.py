@@ -317,19 +317,34 @@ def growing_bytes(arrays: dict[str, np.ndarray], ticks: int) -> int:
 GROWING_KEYS = ("train_X", "train_y", "surface_X", "est_t", "est_ms")
 
 
+def _peak_rss_mb() -> float:
+    """This process's peak resident memory (MB): Linux's ``VmHWM``, which starts anew at
+    ``exec``, unlike ``ru_maxrss``, which keeps the forking parent's peak (a bench that has
+    grown to 240 MB would make every child read at least that); ``ru_maxrss`` elsewhere."""
+    import resource
+
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def _memory_child(duration: float, snapshot_every: float = 0.5) -> dict[str, float]:
     """In a fresh process: the square for ``duration`` simulated seconds at the defaults
     (but ``snapshot_every``), saved; the peak resident memory (after imports and at the
     end), the size of ``result.npz`` and the bytes of the arrays that grow with the length
     (:func:`growing_bytes`)."""
-    import resource
     import tempfile
     from pathlib import Path
 
     from ergoprobe.sim import simulate
 
     scene = load_scene("square")
-    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    base = _peak_rss_mb()
     res = simulate(scene, RunConfig(duration=duration, snapshot_every=snapshot_every), seed=0)
     with tempfile.TemporaryDirectory() as tmp:
         res.save(tmp)
@@ -339,7 +354,7 @@ def _memory_child(duration: float, snapshot_every: float = 0.5) -> dict[str, flo
     return {
         "duration_s": duration,
         "rss_after_imports_mb": base,
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "peak_rss_mb": _peak_rss_mb(),
         "npz_mb": npz,
         "growing_mb": growing_bytes(res.arrays, len(res.arrays["t"])) / 2**20,
         "snapshots": len(res.arrays["snap_t"]),
