@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import ergoprobe as ep
-from ergoprobe.estimate.base import shape_mask, signed_distance, through_tangents
+from ergoprobe.estimate.base import clipped_distance, shape_mask, signed_distance, through_tangents
 from ergoprobe.grid import Grid
 from ergoprobe.metrics import iou
 
@@ -51,7 +51,8 @@ def _dense(solid, grid, X, N, width, prior):
     d = grid.points[:, None, :] - X[None]
     w = np.exp(-(d**2).sum(-1) / width**2)
     plane = np.einsum("ckn,kn->ck", d, N)
-    sd = signed_distance(solid, grid).reshape(-1)
+    cap = 4.0 * width + 2.0 * float(grid.spacing.max())  # the step's clip of the distance
+    sd = np.clip(signed_distance(solid, grid).reshape(-1), -cap, cap)
     f = ((w * plane).sum(1) + prior * sd) / (w.sum(1) + prior)
     return shape_mask((f <= 0).reshape(grid.shape).astype(float), 0.5)
 
@@ -98,3 +99,17 @@ def test_a_line_away_from_the_solid_adds_no_object():
     disc = _disc(grid, np.array([0.5, 0.5]), 0.2)
     X, N = np.array([[0.5, 0.75]]), np.array([[0.0, -1.0]])
     np.testing.assert_array_equal(through_tangents(disc, grid, X, N, width=0.01, prior=0.01), disc)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_clipped_distance_on_a_box_equals_the_whole_grids(dim):
+    """Within its clip the box's distance is the whole grid's, and its sign always is."""
+    grid = Grid.regular(np.array([[0.0, 1.0]] * dim), 80 if dim == 2 else 32)
+    solid = (np.linalg.norm(grid.points - 0.45, axis=1) <= 0.25).reshape(grid.shape)
+    idx = np.nonzero(np.abs(np.linalg.norm(grid.points - 0.45, axis=1) - 0.25) < 0.05)[0]
+    reach = 0.04
+    cap = reach + 2.0 * float(grid.spacing.max())
+    full = np.clip(signed_distance(solid, grid).reshape(-1)[idx], -cap, cap)
+    np.testing.assert_allclose(clipped_distance(solid, grid, idx, reach), full, atol=1e-12)
+    inner = np.nonzero(np.linalg.norm(grid.points - 0.45, axis=1) < 0.05)[0]  # deep inside: clipped
+    np.testing.assert_array_equal(clipped_distance(solid, grid, inner, reach), -cap)

@@ -43,6 +43,9 @@ class _Worker(threading.Thread):
         self.calls: queue.SimpleQueue = queue.SimpleQueue()
         self.results: queue.SimpleQueue = queue.SimpleQueue()
         self.busy = False  # a call handed over and not finished (set by the caller)
+        #: set when the main thread stopped waiting (Ctrl-C): a long call may end early
+        #: (:func:`stop_requested`)
+        self.cancel = threading.Event()
         self.start()
 
     def run(self) -> None:
@@ -82,6 +85,7 @@ def call_beside(fn: Callable[..., T], *args: Any) -> T:
         while out is None:
             out = _result(worker)
     except BaseException:
+        worker.cancel.set()  # a call that checks stop_requested() ends at its next check
         _worker.cache_clear()  # interrupted: this worker's result is no one's now
         raise
     ok, value = out
@@ -98,6 +102,13 @@ def _result(worker: _Worker) -> tuple[bool, Any] | None:
         return worker.results.get(timeout=POLL_S)
     except queue.Empty:
         return None
+
+
+def stop_requested() -> bool:
+    """Whether the main thread stopped waiting for the call this thread runs for it (Ctrl-C):
+    a long call (a whole run's loop) checks this between its steps and ends."""
+    t = threading.current_thread()
+    return isinstance(t, _Worker) and t.cancel.is_set()
 
 
 def calls_running() -> bool:

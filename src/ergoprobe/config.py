@@ -91,8 +91,8 @@ class RunConfig:
         Kernel width of the ``"surface"`` rule's weights; ``None``: half the SVM kernel width.
     tangent_width
         ``"surface"`` rule on exact positions (``position_sd == 0`` and a world without an
-        unknown position bias): the reported boundary is then laid on the tangent lines
-        (planes) of the surface contacts, with this kernel width in workspace units
+        unknown position bias), in 2D: the reported boundary is then laid on the tangent lines
+        of the surface contacts, with this kernel width in workspace units
         (:func:`ergoprobe.estimate.base.through_tangents`); 0 turns it off. Only the
         reported estimate changes, not the path.
     snapshot_every

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from threadpoolctl import threadpool_limits
 
+from ergoprobe._threads import call_beside, stop_requested
 from ergoprobe._types import Array
 from ergoprobe.basis import FourierBasis
 from ergoprobe.budget import check_run
@@ -170,7 +171,12 @@ def simulate_full(
     # the loop's matrix products are small: threads only add synchronisation (and, on a
     # loaded machine, oversubscription); config.threads sets BLAS threads for the run
     with threadpool_limits(limits=config.threads, user_api="blas"):
-        wall = run_loop(comp.world, explorer, recorder, seed, config.steps, progress, on_tick)
+        args = (comp.world, explorer, recorder, seed, config.steps, progress, on_tick)
+        # the whole loop beside the main thread, so that Ctrl-C acts at once: one thread for
+        # the loop costs nothing, handing each update to another thread costs about a tenth
+        # of a 2D run (measured); a hook (a live window) stays in the main thread, and the
+        # loop's updates then go beside it one by one
+        wall = run_loop(*args) if on_tick is not None else call_beside(run_loop, *args)
     return finish_run(comp, recorder, seed, wall), explorer
 
 
@@ -206,6 +212,8 @@ def run_loop(
     t0 = time.perf_counter()
     reading = world.reset(seed)
     for k in range(steps):
+        if stop_requested():  # Ctrl-C in the main thread while this loop ran beside it
+            raise KeyboardInterrupt
         t_step = time.perf_counter()
         observe_tick(explorer, recorder, k, reading)
         t_c = time.perf_counter()

@@ -424,26 +424,45 @@ def through_tangents(
     if not solid.any() or len(points) == 0:
         return solid
     reach = 4.0 * width  # a contact's weight beyond is below exp(-16) of the prior's
-    tree = cKDTree(points)
-    near = np.isfinite(tree.query(grid.points, distance_upper_bound=reach)[0])
-    if not near.any():
+    # the cells within reach of a contact: candidates in the contacts' box, then every
+    # (contact, cell) pair closer than reach, found in C
+    lo, hi = points.min(axis=0) - reach, points.max(axis=0) + reach
+    cand = np.nonzero(np.all((grid.points >= lo) & (grid.points <= hi), axis=1))[0]
+    pairs = cKDTree(points).sparse_distance_matrix(cKDTree(grid.points[cand]), reach, output_type="ndarray")
+    if len(pairs) == 0:
         return solid
-    idx = np.nonzero(near)[0]
-    x = grid.points[idx]
-    pairs = tree.query_ball_point(x, reach)
-    counts = np.fromiter((len(p) for p in pairs), dtype=np.int64, count=len(pairs))
-    cell = np.repeat(np.arange(len(idx)), counts)
-    k = np.fromiter((j for p in pairs for j in p), dtype=np.int64, count=int(counts.sum()))
-    d = x[cell] - points[k]
-    w = np.exp(-np.einsum("ij,ij->i", d, d) / width**2)
+    k = pairs["i"].astype(np.int64)
+    near, cell = np.unique(pairs["j"], return_inverse=True)
+    idx = cand[near]
+    d = grid.points[idx][cell] - points[k]
+    w = np.exp(-(pairs["v"] ** 2) / width**2)
     plane = np.einsum("ij,ij->i", d, normals[k])  # (x - x_k) . n_k
     num = np.bincount(cell, w * plane, minlength=len(idx))
     den = np.bincount(cell, w, minlength=len(idx))
-    sd = signed_distance(solid, grid).reshape(-1)[idx]
+    sd = clipped_distance(solid, grid, idx, reach)
     f = (num + prior * sd) / (den + prior)
     out = solid.reshape(-1).copy()
     out[idx] = f <= 0.0
     return _overlapping(shape_mask(out.reshape(grid.shape).astype(float), 0.5), solid)
+
+
+def clipped_distance(solid: np.ndarray, grid: Grid, idx: np.ndarray, reach: float) -> Array:
+    """``(len(idx),)`` signed distance of ``solid`` (:func:`signed_distance`) at the flat cells
+    ``idx``, clipped to ``+-(reach + 2 cells)``, computed on the box around them grown by that
+    much (a whole 64^3 grid's distance transform costs about 80 ms; beyond the clip only the
+    sign, which is exact, matters to :func:`through_tangents`)."""
+    h = grid.spacing
+    pad = np.ceil(reach / h).astype(int) + 2
+    cells = np.stack(np.unravel_index(idx, grid.shape), -1)
+    a, b = np.maximum(cells.min(axis=0) - pad, 0), np.minimum(cells.max(axis=0) + pad + 1, grid.shape)
+    box = tuple(slice(int(i), int(j)) for i, j in zip(a, b, strict=True))
+    sub = Grid(np.stack([grid.bounds[:, 0] + a * h, grid.bounds[:, 0] + b * h], 1), tuple(int(x) for x in b - a))
+    part = solid[box]
+    cap = reach + 2.0 * float(h.max())
+    if part.all() or not part.any():
+        return np.where(solid.reshape(-1)[idx], -cap, cap)
+    sd = np.clip(signed_distance(part, sub), -cap, cap)
+    return sd[tuple((cells - a).T)]
 
 
 def _overlapping(mask: np.ndarray, solid: np.ndarray) -> np.ndarray:
