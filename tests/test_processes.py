@@ -4,6 +4,7 @@ estimator update, and no worker of a sweep outlives its parent killed with SIGKI
 
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import sys
@@ -101,7 +102,5 @@ def signal_kill(pid: int) -> None:
     """SIGKILL ``pid`` if it still exists (what a failed test leaves is not left running)."""
     import os
 
-    try:
+    with contextlib.suppress(ProcessLookupError):  # gone already: nothing to kill
         os.kill(pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass

@@ -7,6 +7,7 @@ names the nearest enclosing key's line, or none). Depends on the standard librar
 from __future__ import annotations
 
 import bisect
+import contextlib
 import json
 import re
 from json.decoder import scanstring
@@ -55,10 +56,9 @@ def json_key_lines(text: str) -> dict[str, int]:
                 pos = skip(pos + 1)
         return pos + 1
 
-    try:
+    # the text parsed already: a scan that stops early keeps the lines found so far
+    with contextlib.suppress(IndexError, ValueError, StopIteration):
         value(0, "", 0)
-    except (IndexError, ValueError, StopIteration):  # pragma: no cover - the text parsed
-        pass
     return lines
 
 

@@ -17,6 +17,7 @@ The JSON keys are an interface (other tools read them): ``esac_step_ms``,
 
 from __future__ import annotations
 
+import contextlib
 import platform
 import statistics
 import time
@@ -323,13 +324,11 @@ def _peak_rss_mb() -> float:
     grown to 240 MB would make every child read at least that); ``ru_maxrss`` elsewhere."""
     import resource
 
-    try:
+    with contextlib.suppress(OSError):  # no /proc (not Linux): the portable figure below
         with open("/proc/self/status", encoding="ascii") as f:
             for line in f:
                 if line.startswith("VmHWM:"):
                     return float(line.split()[1]) / 1024.0
-    except OSError:
-        pass
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 

@@ -491,12 +491,9 @@ class Explorer:
         """``config.tangent_width > 0``, exact positions and 2D: the solid laid on the tangent
         lines of the surface contacts with a known normal
         (:func:`~ergoprobe.estimate.base.through_tangents`); else ``solid`` as it is. (In 3D
-        the contacts are sparse: the held-out 3D set's median IoU gained 0.014, the torus's
-        0.005, at about 50 ms a reported estimate on the 64^3 grid, docs/3d.md.)"""
-        width = self.config.tangent_width
-        if width <= 0.0 or self.dim != 2 or not self.exact_positions or self.config.position_sd > 0.0:
-            return solid
-        if not len(self._surface):
+        the contacts are too sparse for the step to pay for its cost: docs/3d.md.)"""
+        width, cfg = self.config.tangent_width, self.config
+        if width <= 0.0 or self.dim != 2 or not self.exact_positions or cfg.position_sd > 0.0 or not len(self._surface):
             return solid
         X, N = self.surface_points, self._surface_n.view()
         known = np.isfinite(N).all(axis=1)

@@ -298,6 +298,13 @@ def smooth_sum(values: GridValues, grid: Grid, width: float) -> GridValues:
     return out
 
 
+def box_grid(grid: Grid, box: tuple[slice, ...]) -> Grid:
+    """The cells ``grid[box]`` (``box``: one ``slice(start, stop)`` per axis) as a grid of their own."""
+    lo = grid.bounds[:, 0] + np.array([sl.start for sl in box]) * grid.spacing
+    shape = tuple(sl.stop - sl.start for sl in box)
+    return Grid(np.stack([lo, lo + np.array(shape) * grid.spacing], 1), shape)
+
+
 def signed_distance(solid: np.ndarray, grid: Grid) -> GridValues:
     """``grid.shape`` distance from each cell centre to the boundary of ``solid``, positive
     outside and negative inside (workspace units, to the nearest cell of the other side)."""
@@ -362,9 +369,7 @@ def through_contacts(
     pad = int(np.ceil(max(clip, far) / float(grid.spacing.min()))) + 1
     box = bounding_box(solid | (c > 0), pad)
     assert box is not None
-    lo = grid.bounds[:, 0] + np.array([sl.start for sl in box]) * grid.spacing
-    shape = solid[box].shape
-    sub = Grid(np.stack([lo, lo + np.array(shape) * grid.spacing], 1), shape)
+    sub = box_grid(grid, box)
     sd = signed_distance(solid[box], sub)
     d = np.clip(sd, -clip, clip)
     cb = c[box]
@@ -456,7 +461,7 @@ def clipped_distance(solid: np.ndarray, grid: Grid, idx: np.ndarray, reach: floa
     cells = np.stack(np.unravel_index(idx, grid.shape), -1)
     a, b = np.maximum(cells.min(axis=0) - pad, 0), np.minimum(cells.max(axis=0) + pad + 1, grid.shape)
     box = tuple(slice(int(i), int(j)) for i, j in zip(a, b, strict=True))
-    sub = Grid(np.stack([grid.bounds[:, 0] + a * h, grid.bounds[:, 0] + b * h], 1), tuple(int(x) for x in b - a))
+    sub = box_grid(grid, box)
     part = solid[box]
     cap = reach + 2.0 * float(h.max())
     if part.all() or not part.any():
