@@ -74,10 +74,11 @@ def test_frames_are_rate_limited():
 
 @pytest.fixture(scope="module")
 def headless_run(tmp_path_factory):
-    """``ergoprobe run square --duration 2 --live`` without a display: the process and its directory."""
+    """``ergoprobe run square --duration 5 --live`` without a display: the process and its directory
+    (the run the window test under Xvfb makes, whose files it must equal)."""
     out = tmp_path_factory.mktemp("headless") / "run"
     env = {"DISPLAY": "", "WAYLAND_DISPLAY": ""}
-    return cli("run", "square", "--duration", "2", "--live", "--out", str(out), "--quiet", env=env), out
+    return cli("run", "square", "--duration", "5", "--live", "--out", str(out), "--quiet", env=env), out
 
 
 def test_without_a_display_it_says_so_and_runs(headless_run):
@@ -126,7 +127,9 @@ def test_live_window_under_xvfb(xvfb, tmp_path, headless_run):
     blank = read_xwd(screen)
     out = tmp_path / "live"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ergoprobe", "run", "square", "--duration", "2", "--live", "--out", str(out), "--quiet"],
+        # 5 s: a 2 s run shows its estimate for one or two screenshots only (the window opens
+        # late into it), and a test that reads the screen then fails at random
+        [sys.executable, "-m", "ergoprobe", "run", "square", "--duration", "5", "--live", "--out", str(out), "--quiet"],
         env={**os.environ, "PYTHONPATH": str(ROOT / "src"), "DISPLAY": display, "MPLBACKEND": "TkAgg"},
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -141,7 +144,7 @@ def test_live_window_under_xvfb(xvfb, tmp_path, headless_run):
         img = read_xwd(screen)
         if shot is None or red(img) > red(shot):
             shot = img
-        time.sleep(0.4)
+        time.sleep(0.2)
     assert proc.returncode == 0, proc.stderr.read()
     import matplotlib.pyplot as plt
 
