@@ -83,6 +83,72 @@ def test_claim_holds_is_computed_from_the_value():
     assert spread([3.0, 1.0, 2.0, None]) == {"median": 2.0, "min": 1.0, "max": 3.0, "n": 3}
 
 
+def _report_header(mode: str = "full") -> dict:
+    return {
+        "version": "0",
+        "command": "ergoprobe reproduce",
+        "mode": mode,
+        "run_duration": 30.0,
+        "n_seeds": 10,
+        "jobs": 2,
+        "wall_s": 1.0,
+    }
+
+
+def test_report_says_why_each_failing_claim_fails(tmp_path):
+    from ergoprobe.experiments.report import write_report
+
+    fails = Claim("c fails", "p", "o", 2.0, "<", 1.0, "t", why="test: measures the wrong window")
+    holds = Claim("c holds", "p", "o", 0.5, "<", 1.0, "t", why="loop differs: never printed")
+    assert fails.to_dict()["why"] == "test: measures the wrong window"
+    res = {"name": "x", "title": "X", "command": "ergoprobe reproduce", "claims": [fails.to_dict(), holds.to_dict()]}
+    report = write_report(tmp_path, [res], _report_header()).read_text()
+    assert "1 of 2 claims hold." in report
+    section = report.split("### Why the failing claims fail")[1].split("## Figures")[0]
+    assert "**c fails** (`x`): test: measures the wrong window" in section
+    assert "c holds" not in section and "never printed" not in report
+
+
+def test_report_renders_results_saved_before_claims_had_a_reason(tmp_path):
+    from ergoprobe.experiments.report import write_report
+
+    old = Claim("old claim", "p", "o", 2.0, "<", 1.0, "t").to_dict()
+    del old["why"]  # a results/<name>.json of an earlier version
+    res = {"name": "old", "title": "Old", "command": "ergoprobe reproduce", "claims": [old]}
+    report = write_report(tmp_path, [res], _report_header()).read_text()
+    assert "| old claim | p | o | 2 | t | **no** |" in report
+    assert "**old claim** (`old`): not diagnosed" in report
+    # nothing fails: no section
+    ok = {
+        "name": "ok",
+        "title": "Ok",
+        "command": "ergoprobe reproduce",
+        "claims": [Claim("fine", "p", "o", 0.0, "<", 1.0, "t").to_dict()],
+    }
+    assert "Why the failing" not in write_report(tmp_path, [ok], _report_header()).read_text()
+
+
+def test_reproduce_reports_a_changed_run_configuration(tmp_path):
+    from ergoprobe.experiments import config_changes
+    from ergoprobe.experiments.report import write_report
+
+    from ergoprobe.estimate.target import TargetConfig
+
+    base = ep.RunConfig(estimate_level=0.5, target=TargetConfig(band=None, uniform=0.0, novelty=None))
+    assert config_changes(base) == [
+        "estimate_level = 0.5",
+        "target.band = None",
+        "target.novelty = None",
+        "target.uniform = 0.0",
+    ]
+    assert config_changes(ep.RunConfig()) == []
+    assert ExperimentConfig(base=base).mode == "custom" and ExperimentConfig().mode == "full"
+    header = _report_header("custom") | {"config_changes": config_changes(base)}
+    report = write_report(tmp_path, [], header).read_text()
+    assert "differs from the defaults: estimate_level = 0.5, target.band = None" in report
+    assert "the run configuration differ" in report
+
+
 def _synthetic_run(contact_steps: list[int], gamma: list[float], first: float) -> RunResult:
     dt, n = 0.01, 600
     contact = np.zeros(n, dtype=bool)

@@ -139,6 +139,9 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--scheduler", default=None, metavar="ADDRESS", help=SCHEDULER_HELP)
     rp.add_argument("--duration", type=_positive_float, default=None, help="override the length of every run, s")
     rp.add_argument("--seeds", type=_positive_int, default=None, help="override the seeds per sweep")
+    rp.add_argument(
+        "--config", type=Path, default=None, help="run configuration every run starts from (.toml/.yaml/.json)"
+    )
     rp.add_argument("--list", action="store_true", help="list the experiments and exit")
     rp.add_argument("--quiet", action="store_true", help="no progress lines")
 
@@ -400,6 +403,7 @@ def _cmd_config(args: argparse.Namespace) -> int:
 
 def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from ergoprobe import experiments
+    from ergoprobe.config import RunConfig, load_config
     from ergoprobe.experiments.config import ExperimentConfig
 
     if args.list:
@@ -416,6 +420,7 @@ def _cmd_reproduce(args: argparse.Namespace, argv: Sequence[str]) -> int:
         seeds=args.seeds,
         jobs=args.jobs,
         scheduler=_scheduler_arg(args.scheduler),
+        base=load_config(args.config) if args.config else RunConfig(),
         command=command,
         verbose=not args.quiet,
     )

@@ -18,6 +18,7 @@ from types import ModuleType
 from typing import Any
 
 from ergoprobe import __version__
+from ergoprobe.config import RunConfig
 from ergoprobe.errors import ConfigError
 from ergoprobe.experiments.config import ExperimentConfig
 from ergoprobe.experiments.report import load_results, write_report
@@ -68,6 +69,22 @@ def available(modules: dict[str, ModuleType], named: bool) -> dict[str, ModuleTy
             print(f"{name}: skipped, {exc.message}", file=sys.stderr)
             continue
         out[name] = mod
+    return out
+
+
+def config_changes(base: RunConfig) -> list[str]:
+    """The settings of ``base`` that differ from the defaults, as ``"key = value"`` (dotted keys)."""
+    ref, got = _flat(RunConfig().to_dict()), _flat(base.to_dict())
+    return [f"{k} = {got.get(k)!r}" for k in sorted(set(ref) | set(got)) if ref.get(k) != got.get(k)]
+
+
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out |= _flat(v, f"{prefix}{k}.")
+        else:
+            out[f"{prefix}{k}"] = v
     return out
 
 
@@ -122,6 +139,7 @@ def run_all(names: Sequence[str] | None, config: ExperimentConfig) -> dict[str, 
         "jobs": config.n_jobs,
         "wall_s": time.perf_counter() - t0,
         "runs": stats,
+        "config_changes": config_changes(config.base),
         **({"scheduler": sched} if (sched := config.executor.resolved().scheduler) else {}),
         "sim_wall_s": sum(load_metrics(s, config.runs_dir)["wall_time_s"] for s in unique_specs(specs)),
     }

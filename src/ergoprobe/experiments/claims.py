@@ -34,6 +34,11 @@ class Claim:
         The test ``value op threshold`` (``op`` one of ``<, <=, >, >=``).
     test
         The test in words, e.g. ``"median IoU >= 0.9"``.
+    why
+        Why the claim fails when it does: ``"loop differs: ..."`` where our loop behaves
+        unlike the paper's (with what the paper's settings give), ``"test: ..."`` where the
+        test cannot see what the paper shows; empty where no diagnosis was made. The report
+        prints it for the claims that fail.
     holds
         ``value op threshold`` (computed; ``False`` when ``value`` is not finite).
     """
@@ -45,6 +50,7 @@ class Claim:
     op: str
     threshold: float
     test: str
+    why: str = ""
     holds: bool = field(init=False)
 
     def __post_init__(self) -> None:

@@ -96,8 +96,8 @@ class ExperimentConfig:
 
     @property
     def mode(self) -> str:
-        """``"full"``, ``"quick"`` or ``"custom"`` (durations or seeds overridden)."""
-        if self.duration is not None or self.seeds is not None:
+        """``"full"``, ``"quick"`` or ``"custom"`` (durations, seeds or the run configuration changed)."""
+        if self.duration is not None or self.seeds is not None or self.base != RunConfig():
             return "custom"
         return "quick" if self.quick else "full"
 

@@ -37,7 +37,7 @@ from ergoprobe.experiments.config import ExperimentConfig
 from ergoprobe.experiments.runs import RunSpec
 from ergoprobe.experiments.sweeps import figure_result, figure_run
 from ergoprobe.grid import Grid
-from ergoprobe.world.shapes import Box
+from ergoprobe.world.shapes import Box, Polygon
 
 TITLE = "Fig. 1B: posterior and expected information density"
 #: Sensor transition width of the EID, workspace units (the target band's depth scale).
@@ -153,7 +153,37 @@ def corner_edge_ratio(values: np.ndarray, box: Box, grid: Grid, band: float = BA
     phi = box.sdf(grid.points)
     cz = (q[:, 0] > 0) & (q[:, 1] > 0)
     ez = ((q[:, 0] > 0) & (local[:, 1] <= half[1] / 3)) | ((q[:, 1] > 0) & (local[:, 0] <= half[0] / 3))
-    v = np.asarray(values, dtype=float).ravel()
+    return _shell_ratio(np.asarray(values, dtype=float).ravel(), phi, cz, ez, band, bins)
+
+
+def polygon_corner_edge_ratio(
+    values: np.ndarray, vertices: np.ndarray, grid: Grid, band: float = BAND, bins: int = BINS
+) -> float:
+    """:func:`corner_edge_ratio` for a convex polygon with ``(V, 2)`` ``vertices`` (in order).
+
+    Outside the polygon, a point's nearest boundary point lies on its nearest edge at the
+    parameter ``t`` in ``[0, 1]`` along it: the corner zone is where ``t`` is clipped to an end
+    (the nearest point is a vertex), the edge zone where ``t`` is in ``[1/3, 2/3]``. For a box
+    this is :func:`corner_edge_ratio`'s partition.
+    """
+    X = grid.points
+    a = np.asarray(vertices, dtype=float)
+    e = np.roll(a, -1, axis=0) - a
+    w = X[:, None, :] - a[None, :, :]  # (m, V, 2)
+    t_raw = np.einsum("mvi,vi->mv", w, e) / np.einsum("vi,vi->v", e, e)
+    t = np.clip(t_raw, 0.0, 1.0)
+    d = np.linalg.norm(w - t[..., None] * e, axis=2)
+    nearest = d.argmin(axis=1)
+    tn = t_raw[np.arange(len(X)), nearest]
+    phi = Polygon(a).sdf(X)
+    cz = (tn < 0.0) | (tn > 1.0)
+    ez = (tn >= 1.0 / 3.0) & (tn <= 2.0 / 3.0)
+    return _shell_ratio(np.asarray(values, dtype=float).ravel(), phi, cz, ez, band, bins)
+
+
+def _shell_ratio(v: np.ndarray, phi: np.ndarray, cz: np.ndarray, ez: np.ndarray, band: float, bins: int) -> float:
+    """Ratio of the shell-averaged means of ``v`` over the corner zone ``cz`` and the edge zone ``ez``
+    in the exterior band ``0 < phi <= band`` cut into ``bins`` shells."""
     edges = np.linspace(0.0, band, bins + 1)
     mc, me = [], []
     for lo, hi in itertools.pairwise(edges):

@@ -67,6 +67,20 @@ def claims_table(results: Iterable[Mapping[str, Any]]) -> tuple[str, int, int]:
     return "\n".join(rows), n_hold, n
 
 
+def failing_reasons(results: Iterable[Mapping[str, Any]]) -> str:
+    """The list "why the failing claims fail": each failing claim with its ``why``.
+
+    Results saved before claims carried a ``why`` render with ``"not diagnosed"``.
+    """
+    rows = []
+    for r in results:
+        for c in r.get("claims", []):
+            if not c["holds"]:
+                why = str(c.get("why") or "").strip() or "not diagnosed"
+                rows.append(f"- **{_esc(c['claim'])}** (`{r.get('name', '?')}`): {_esc(why)}")
+    return "\n".join(rows)
+
+
 def _where(header: dict[str, Any]) -> str:
     """Where the runs went: ``N worker processes`` or the Dask scheduler."""
     if header.get("scheduler"):
@@ -108,9 +122,22 @@ def write_report(out: Path, results: list[Mapping[str, Any]], header: Mapping[st
         lines.append(
             f"- `{r['name']}` is from an earlier command: `{r.get('command', '?')}` (mode {r.get('mode', '?')})"
         )
-    if header["mode"] != "full":
+    if header.get("config_changes"):
+        lines.append(f"- run configuration, where it differs from the defaults: {', '.join(header['config_changes'])}")
+    if header["mode"] == "quick":
         lines += ["", "**Not the full run**: short runs, few seeds; the numbers are not comparable with the paper's."]
+    elif header["mode"] != "full":
+        lines += ["", "**Not the full run**: the run length, the seeds per sweep or the run configuration differ."]
     lines += ["", "## Claims", "", f"{n_hold} of {n} claims hold.", "", table, ""]
+    if n_hold < n:
+        lines += [
+            "### Why the failing claims fail",
+            "",
+            "'loop differs': our loop behaves unlike the paper's; 'test': the test cannot see what the paper shows.",
+            "",
+            failing_reasons(results),
+            "",
+        ]
     lines += ["## Figures and tables", ""]
     for r in results:
         lines += [f"### {r['title']} (`{r['name']}`)", ""]
