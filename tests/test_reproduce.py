@@ -129,10 +129,9 @@ def test_report_renders_results_saved_before_claims_had_a_reason(tmp_path):
 
 
 def test_reproduce_reports_a_changed_run_configuration(tmp_path):
+    from ergoprobe.estimate.target import TargetConfig
     from ergoprobe.experiments import config_changes
     from ergoprobe.experiments.report import write_report
-
-    from ergoprobe.estimate.target import TargetConfig
 
     base = ep.RunConfig(estimate_level=0.5, target=TargetConfig(band=None, uniform=0.0, novelty=None))
     assert config_changes(base) == [
@@ -172,6 +171,64 @@ def test_contact_free_stretches_and_gamma_split():
     assert split["free"] == pytest.approx((0.04 - 0.06) + (0.02 - 0.05))
     assert split["contact_time"] == pytest.approx(1.0)
     assert split["free_time"] == pytest.approx(3.5)
+
+
+def test_gamma_split_until_counts_only_the_intervals_that_end_by_then():
+    g = [0.09, 0.09, 0.09, 0.06, 0.05, 0.04, 0.04, 0.05, 0.03, 0.02, 0.02, 0.02]
+    res = _synthetic_run([120, 330], g, first=1.2)
+    split = gamma_change_split(res, until=3.0)
+    # 1.0-1.5 has the first contact; 1.5-3.0 is free
+    assert split["contact"] == pytest.approx(0.06 - 0.09)
+    assert split["free"] == pytest.approx(0.04 - 0.06)
+    assert split["free_time"] == pytest.approx(1.5) and split["contact_time"] == pytest.approx(0.5)
+
+
+def _sine_like_run(contact_steps: list[int], gamma: list[float]) -> RunResult:
+    """A 7 s run with snapshots every 0.5 s, first contact at the first of ``contact_steps``."""
+    dt, n = 0.01, 700
+    contact = np.zeros(n, dtype=bool)
+    contact[contact_steps] = True
+    arrays = {"t": np.arange(n) * dt, "contact": contact, "snap_t": np.arange(0.0, 7.0, 0.5)}
+    arrays["snap_gamma"] = np.array(gamma)
+    return RunResult(arrays, {"run": {"dt": dt}}, {"first_contact_s": contact_steps[0] * dt, "iou": 0.5})
+
+
+def test_sine_claim_is_judged_on_the_paper_window_when_it_is_contact_free():
+    from ergoprobe.experiments import sine
+
+    # first stretch 1.5-3.0 s gets worse, the paper's window 4.5-6 s (free from 3.5 s) improves
+    g = [0.3, 0.3, 0.3, 0.29, 0.29, 0.295, 0.30, 0.30, 0.29, 0.28, 0.27, 0.26, 0.25, 0.25]
+    res = _sine_like_run([120, 330], g)
+    free = contact_free_intervals(res, sine.MIN_FREE)
+    worst = max(free, key=lambda iv: iv.change)
+    claim = sine._claim(sine._numbers(res, free), free[0], worst, len(free))
+    assert free[0].change > 0
+    assert claim.value == pytest.approx(0.25 - 0.28) and claim.holds
+    assert "4.5-6 s contact-free" in claim.ours
+    # a contact inside the window: the first stretch decides
+    res = _sine_like_run([120, 330, 520], g)
+    free = contact_free_intervals(res, sine.MIN_FREE)
+    claim = sine._claim(sine._numbers(res, free), free[0], free[0], len(free))
+    assert "has contacts" in claim.ours and claim.value == pytest.approx(free[0].change) and not claim.holds
+
+
+def test_polygon_corner_ratio_is_the_box_ratio_on_a_box():
+    from ergoprobe.experiments.fig1b_eid import polygon_corner_edge_ratio
+
+    box = Box(np.array([0.5, 0.5]), np.array([0.3, 0.2]), 20.0)
+    g = ep.Grid.regular([[0, 1], [0, 1]], 100)
+    c = box.corners()[[0, 1, 3, 2]]  # in order round the box
+    for field in (eid_box(box, g, 0.02), np.random.default_rng(1).random(g.shape)):
+        assert polygon_corner_edge_ratio(field, c, g) == pytest.approx(corner_edge_ratio(field, box, g), rel=1e-12)
+    # twice as high where the nearest point of a triangle is a vertex: ratio 2
+    tri = ep.load_scene("triangle").objects[0]
+    from ergoprobe.world.shapes import Polygon
+
+    assert isinstance(tri, Polygon)
+    # the corner zone: outside, where the nearest boundary point is a vertex
+    dv = np.linalg.norm(g.points[:, None, :] - tri.vertices[None], axis=2).min(axis=1)
+    field = np.where(np.isclose(dv, tri.sdf(g.points), atol=1e-12), 2.0, 1.0).reshape(g.shape)
+    assert polygon_corner_edge_ratio(field, tri.vertices, g) == pytest.approx(2.0)
 
 
 def test_random_starts_are_free_seeded_and_distinct():

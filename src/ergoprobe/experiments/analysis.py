@@ -95,8 +95,15 @@ def contact_free_intervals(result: RunResult, min_length: float = 0.0) -> list[I
     return out
 
 
-def gamma_change_split(result: RunResult) -> dict[str, float]:
+def gamma_change_split(result: RunResult, until: float | None = None) -> dict[str, float]:
     """Gamma's net change after the first contact, split into contact-free and contact stretches.
+
+    Parameters
+    ----------
+    result
+        The run.
+    until
+        Count only the snapshot intervals that end by this time, seconds (``None``: the whole run).
 
     Returns
     -------
@@ -115,6 +122,8 @@ def gamma_change_split(result: RunResult) -> dict[str, float]:
     dg, dt = np.diff(g), np.diff(st)
     # the interval that holds the first contact is a contact interval (its steps include it)
     after = st[1:] >= first - 1e-9
+    if until is not None:
+        after &= st[1:] <= until + 1e-9
     free, cont = after & ~touched, after & touched
     return {
         "free": float(dg[free].sum()),

@@ -21,6 +21,23 @@ TITLE = "Fig. baxterExp: area error"
 PAPER = {"circle": 0.025, "triangle": 0.075, "square": 0.10}
 
 
+#: Why an area claim of each sweep fails where it does (docs/estimation.md, "Area errors under noise").
+WHY = {
+    "clean": "",
+    "noisy": (
+        "loop differs: under independent flips and position noise the estimated level set recedes and the surface "
+        "rule's shift puts it back on average, not on every start; the triangle's corners, touched at a graze, are "
+        "where it misses (13.7 % here, 13.2 % on the code before, commit 88bed4a, same numpy; docs/estimation.md). "
+        "The paper's numbers are one run each on the real robot"
+    ),
+    "robot": (
+        "loop differs: under --sensing robot the error is mostly the slow drift, shared by free readings and contacts "
+        "close in time, so the level set recedes less than under independent noise and the surface rule's shift of "
+        "1.5 position_sd overshoots (docs/estimation.md); the arm itself meets the paper (claims of baxter). The "
+        "paper's numbers are one run each on the real robot"
+    ),
+}
+
 #: The sweeps of the table: key, ``sweep``'s ``noisy`` argument, the claims' wording.
 SWEEPS: tuple[tuple[str, bool | str, str], ...] = (
     ("clean", False, "no noise"),
@@ -83,6 +100,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                 "<",
                 paper,
                 f"median < {100 * paper:.1f} %",
+                why=WHY[key],
             )
             rows[shape][key] = {"area_error": ae, "iou": iou, "below_paper": c.holds}
             claims.append(c)

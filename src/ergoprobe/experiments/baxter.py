@@ -14,15 +14,27 @@ from typing import Any
 from ergoprobe.experiments.area_table import PAPER
 from ergoprobe.experiments.claims import Claim, fmt_spread, spread
 from ergoprobe.experiments.config import ExperimentConfig
+from ergoprobe.experiments.fig1b_eid import polygon_corner_edge_ratio
 from ergoprobe.experiments.runs import RunSpec, execute, load_metrics, load_result
+from ergoprobe.grid import Grid
+from ergoprobe.record import RunResult
 from ergoprobe.world.scene import load_scene, random_start
 
 TITLE = "Fig. baxterExp on a simulated Baxter arm"
+#: Why the corner claim fails where it does (measured on the full run; docs/experiments.md).
+CORNER_WHY = (
+    "loop differs: the posterior is high outside a corner only while the corner is unsearched (the paper's own "
+    "explanation); our probe searches them, and a fitted SVM posterior rounds searched corners (Fig. 1's square: "
+    "see that claim). On the arm the five 60 s runs range from 0.41 to 1.52 at the end; the point probe's 30 s "
+    "triangle sweep gives a median of 0.59"
+)
 #: The paper's Baxter runs: 60 s per shape; seeds per shape (and ``--quick``'s).
 FULL_DURATION, FULL_SEEDS = 60.0, 5
 QUICK_DURATION, QUICK_SEEDS = 10.0, 1
 #: Detection quality the arm must reach (recall over contact events; false positives over free readings).
 RECALL_MIN, FPR_MAX = 0.95, 0.01
+#: The shape whose final posterior "extends outwards along the three corners".
+CORNER_SHAPE = "triangle"
 
 
 def requires() -> None:
@@ -60,6 +72,31 @@ def _numbers(ms: list[dict[str, Any]]) -> dict[str, Any]:
         "ee_position_error_mm": spread([m["ee_position_error_mm_median"] for m in ms]),
         "real_time_factor": spread([m["real_time_factor"] for m in ms]),
     }
+
+
+def corner_ratio(result: RunResult) -> float:
+    """Final posterior just outside the corners over that outside the edge midpoints
+    (:func:`~ergoprobe.experiments.fig1b_eid.polygon_corner_edge_ratio`) of a run of one polygon."""
+    from ergoprobe.plot.common import scene_of
+
+    scene = scene_of(result.config)
+    grid = Grid(scene.bounds, tuple(result.config["target_grid"]))
+    return polygon_corner_edge_ratio(result.arrays["snap_P"][-1].astype(float), scene.objects[0].vertices, grid)
+
+
+def _corner_claim(ratios: dict[str, Any]) -> Claim:
+    """The triangle's final posterior is higher outside its corners than outside its edges (median over seeds)."""
+    return Claim(
+        f"The {CORNER_SHAPE}'s posterior extends outwards along its corners (Fig. baxterExp)",
+        "extends outwards along the three corners (visual)",
+        f"final posterior just outside the corners / outside the edge midpoints: median {fmt_spread(ratios, digits=2)} "
+        f"over {ratios['n']} arm runs",
+        ratios["median"],
+        ">",
+        1.0,
+        "median ratio > 1",
+        why=CORNER_WHY,
+    )
 
 
 def _claims(numbers: dict[str, dict[str, Any]]) -> list[Claim]:
@@ -117,6 +154,8 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         shape: _numbers([load_metrics(s, config.runs_dir) for s in specs if s.name == f"{shape}-arm"])
         for shape in PAPER
     }
+    ratios = spread([corner_ratio(load_result(s, config.runs_dir)) for s in specs if s.name == f"{CORNER_SHAPE}-arm"])
+    numbers[CORNER_SHAPE]["corner_ratio"] = ratios
     firsts = {shape: load_result(specs[i * n], config.runs_dir) for i, shape in enumerate(PAPER)}
     shape = list(PAPER)[-1]  # the square's seed-0 run, rendered at its end
     spec = specs[(len(PAPER) - 1) * n]
@@ -134,7 +173,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "title": TITLE,
         "numbers": {"duration": duration, "seeds": n, "shapes": numbers},
         "files": [{"path": path.name, "caption": "The arm at the end and each shape's final posterior and estimate."}],
-        "claims": [c.to_dict() for c in _claims(numbers)],
+        "claims": [c.to_dict() for c in [*_claims(numbers), _corner_claim(ratios)]],
         "notes": notes,
     }
 

@@ -49,6 +49,14 @@ BAND = 0.04
 BINS = 4
 #: Pearson r needed for "resembles".
 R_MIN = 0.5
+#: Why the corner claim fails (measured on the full run; docs/experiments.md).
+CORNER_WHY = (
+    "loop differs: the paper explains its high corners by corners 'not previously searched'; our probe searches "
+    "them (the ratio is 0.85 at 1 s and 0.12-0.37 from 2 to 20 s on the figure run), and an SVM posterior fitted "
+    "to evenly spread samples of the known square is lower outside the corners than outside the edges "
+    "(0.07-0.46: the kernel rounds the corners). The paper's target and level 0.5 "
+    "(examples/paper-settings.yaml) do not change it: 0.77 on the figure run, median 0.37 over 10 starts"
+)
 
 
 def box_theta(box: Box) -> tuple[np.ndarray, float, np.ndarray]:
@@ -261,6 +269,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             ">",
             1.0,
             "ratio > 1",
+            why=CORNER_WHY,
         ),
     ]
     return {

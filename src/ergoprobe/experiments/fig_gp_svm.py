@@ -27,6 +27,12 @@ TITLE = "Fig. gp_svm: GP and SVM shape representations"
 GP_IOU_MIN = 0.85
 #: "Both methods provide similar results": largest IoU difference between GP and SVM on a shape.
 IOU_GAP_MAX = 0.1
+#: Why the similarity claim fails (measured on the full run; docs/experiments.md).
+GAP_WHY = (
+    "loop differs: each shape is one run from the scene's own start, and the SVM loop's triangle run from its "
+    "start ends at IoU 0.80, below all of 10 random starts (0.810-0.987, median 0.954; "
+    "docs/estimation.md); the GP's run reaches 0.94. A one-run comparison, the paper's too (shown, not measured)"
+)
 
 
 def gp_svm_config(config: ExperimentConfig) -> gp_svm.GPSVMConfig:
@@ -111,6 +117,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             "<=",
             IOU_GAP_MAX,
             f"largest |IoU_GP - IoU_SVM| over the shapes <= {IOU_GAP_MAX}",
+            why=GAP_WHY,
         ),
     ]
     ms = ", ".join(f"{met[s]['gp']['estimator_update_ms_median']:.0f}" for s in shapes)

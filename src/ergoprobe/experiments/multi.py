@@ -22,8 +22,18 @@ TITLE = "Fig. mult_obj: several objects"
 LATE = (11.0 / 30.0, 1.0)
 #: Least share of the late contacts every object must get.
 SHARE_MIN = 0.1
-#: The paper finds the last object between 2 and 6 s.
+#: The paper finds the last object between 2 and 6 s. Judged on the sweep's median: the paper's objects
+#: are "allocated randomly" and its start is not given, and one run from one start is chaotic (from
+#: (0.1, 0.1) the last first contact moves from 9.95 to 3.21 s when only the actuator limit changes).
 PAPER_ALL_FOUND_S = 6.0
+#: Why the claim fails (measured on the full run; docs/experiments.md).
+ALL_FOUND_WHY = (
+    "loop differs: the paper's 6 s is one run; our loop needs a median of 9.3 s over 10 random starts (none "
+    "within 6 s; 9.9 s with the actuator limit 4). The paper's target and level 0.5 "
+    "(examples/paper-settings.yaml) give the paper's run from (0.1, 0.1), first contacts at 1.12, 4.10 and "
+    "5.15 s, but a median of 21.2 s over the random starts (4 of 10 never touch all three in 30 s): "
+    "our uniform share is what finds the objects not found yet"
+)
 
 
 def plan(config: ExperimentConfig) -> list[RunSpec]:
@@ -114,7 +124,8 @@ def _claims(
     t_all = numbers["sweep"]["time_all_detected"]
     shares = numbers["figure_run"]["late_contact_shares"]
     frac = numbers["sweep"]["fraction_all_detected"]
-    t_fig = m["time_all_detected"]
+    # a run that never found every object counts as later than any that did
+    t_runs = [float("inf") if x["time_all_detected"] is None else float(x["time_all_detected"]) for x in ms]
     return [
         Claim(
             "Every object is found, with no prior on their number (Fig. mult_obj)",
@@ -129,11 +140,14 @@ def _claims(
         Claim(
             "The last object is found within 6 s (Fig. mult_obj)",
             "first at ~1 s, the other two between 2 and 6 s",
-            f"figure run: first contacts at {det}",
-            float("inf") if t_fig is None else float(t_fig),
+            f"time to the last object from random starts: median {fmt_spread(t_all, digits=1, unit=' s')} "
+            f"({sum(t <= PAPER_ALL_FOUND_S for t in t_runs)} of {len(t_runs)} runs within "
+            f"{PAPER_ALL_FOUND_S:g} s); figure run: first contacts at {det}",
+            float(np.median(t_runs)) if t_runs else float("nan"),
             "<=",
             PAPER_ALL_FOUND_S,
-            f"last first contact <= {PAPER_ALL_FOUND_S:g} s",
+            f"median time to the last object <= {PAPER_ALL_FOUND_S:g} s",
+            why=ALL_FOUND_WHY,
         ),
         Claim(
             "Late in the run the time is shared among all objects (Fig. mult_obj)",

@@ -21,6 +21,17 @@ FIGURE_SCENES = ("diamond", "clover")
 SWEEP_SCENES = ("square", "diamond", "clover")
 #: IoU at the end of the run (median over seeds) the issue asks for.
 IOU_MIN = 0.9
+#: The paper's window of non-contact shaping: "continuous contact motion does not begin until around 6 seconds".
+PAPER_WINDOW_S = 6.0
+#: Why the free-motion claim fails where it does (measured on the full run; docs/experiments.md).
+FREE_MOTION_WHY = (
+    "loop differs: our probe first touches the diamond and the clover after 0.3 s (median over the starts; "
+    "0.5 s from the figure start) and is in contact in all but about 2 s of the snapshot intervals before 6 s, "
+    "where the paper's continuous contact begins around 6 s; contact does the shaping (Gamma -0.063 over the "
+    "intervals with contact, -0.0006 over those without, medians), and the contact-free share straddles zero. "
+    "The paper's target and level 0.5 (examples/paper-settings.yaml) change nothing here (first contact 0.3 s, "
+    "-0.065 against -0.0001)"
+)
 
 
 def plan(config: ExperimentConfig) -> list[RunSpec]:
@@ -45,16 +56,16 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     plot_shapes(figs, labels, path)
     numbers: dict[str, Any] = {"figure_runs": _figure_numbers(figs), "sweep": {}}
     claims = []
-    free_changes: list[float] = []
+    windows: list[dict[str, float]] = []
     n_over = 0
     for s in SWEEP_SCENES:
-        entry, split = _sweep_numbers(config, s)
+        entry, window = _sweep_numbers(config, s)
         if s in FIGURE_SCENES:
-            free_changes += [x["free"] for x in split]
+            windows += window
         numbers["sweep"][s] = entry
         n_over += entry["n_overshoot"]
         claims.append(_iou_claim(s, entry, config.run_duration))
-    claims.append(_free_motion_claim(free_changes))
+    claims.append(_free_motion_claim(windows))
     return {
         "title": TITLE,
         "numbers": numbers,
@@ -78,13 +89,14 @@ def _figure_numbers(figs: list[RunResult]) -> dict[str, dict[str, Any]]:
 
 
 def _sweep_numbers(config: ExperimentConfig, s: str) -> tuple[dict[str, Any], list[dict[str, float]]]:
-    """The sweep of scene ``s``: its numbers entry and each run's split Gamma change."""
+    """The sweep of scene ``s``: its numbers entry and each run's split Gamma change up to ``PAPER_WINDOW_S``."""
     specs = sweep(config, s)
     ms = [load_metrics(sp, config.runs_dir) for sp in specs]
     iou = spread([m["iou"] for m in ms])
     ae = spread([m["area_error"] for m in ms])
     results = [load_result(sp, config.runs_dir) for sp in specs]
     split = [gamma_change_split(r) for r in results]
+    window = [gamma_change_split(r, PAPER_WINDOW_S) for r in results]
     # estimate that transiently covers more than the empty estimate misses (it spilled over the workspace)
     overshoot = sum(bool(r.arrays["snap_gamma"].max() > r.arrays["snap_gamma"][0] + 1e-12) for r in results)
     entry = {
@@ -92,9 +104,14 @@ def _sweep_numbers(config: ExperimentConfig, s: str) -> tuple[dict[str, Any], li
         "area_error": ae,
         "gamma_change_free": spread([x["free"] for x in split]),
         "gamma_change_contact": spread([x["contact"] for x in split]),
+        "window_s": PAPER_WINDOW_S,
+        "window_gamma_change_free": spread([x["free"] for x in window]),
+        "window_gamma_change_contact": spread([x["contact"] for x in window]),
+        "window_free_time": spread([x["free_time"] for x in window]),
+        "first_contact_s": spread([m["first_contact_s"] for m in ms]),
         "n_overshoot": overshoot,
     }
-    return entry, split
+    return entry, window
 
 
 def _iou_claim(s: str, entry: dict[str, Any], dur: float) -> Claim:
@@ -111,18 +128,30 @@ def _iou_claim(s: str, entry: dict[str, Any], dur: float) -> Claim:
     )
 
 
-def _free_motion_claim(free_changes: list[float]) -> Claim:
-    """The claim that contact-free motion lowers Gamma (median over the figure scenes' sweeps)."""
-    fc = spread(free_changes)
+def _free_motion_claim(windows: list[dict[str, float]]) -> Claim:
+    """The claim that contact-free motion lowers Gamma before continuous contact (the paper's first
+    ``PAPER_WINDOW_S`` seconds; median over the figure scenes' sweeps).
+
+    The paper's statement is about that window ("continuous contact motion does not begin until
+    around 6 seconds ... through non-contact motion, the algorithm is able to estimate the
+    shapes"); after it, the estimate is refined by contact, which the claim is not about.
+    """
+    w = PAPER_WINDOW_S
+    fc = spread([x["free"] for x in windows])
+    cc = spread([x["contact"] for x in windows])
+    ft = spread([x["free_time"] for x in windows])
     return Claim(
-        "Non-contact motion reshapes the estimate (diffShapes)",
-        "shapes estimated through non-contact motion before continuous contact (~6 s)",
-        f"net change of Gamma summed over the contact-free stretches after the first contact: median "
-        f"{fmt_spread(fc, digits=4)} over {fc['n']} diamond and clover runs",
+        f"Non-contact motion reshapes the estimate in the first {w:g} s (diffShapes)",
+        f"shapes estimated through non-contact motion before continuous contact (~{w:g} s)",
+        f"net change of Gamma from the first contact to {w:g} s summed over the contact-free snapshot intervals: "
+        f"median {fmt_spread(fc, digits=4)} over {fc['n']} diamond and clover runs "
+        f"({fmt_spread(ft, digits=1, unit=' s')} of such intervals); over the intervals with contact: "
+        f"{fmt_spread(cc, digits=4)}",
         fc["median"],
         "<",
         0.0,
         "median change < 0",
+        why=FREE_MOTION_WHY,
     )
 
 

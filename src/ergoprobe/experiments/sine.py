@@ -1,9 +1,13 @@
 """Fig. sine: a sine-wave surface; the estimate changes while the probe touches nothing.
 
-The paper shows the estimate improving from 4.5 to 6 s without a collision. Our run differs
-in its details, so the contact-free stretch is found in the run: the first one of at least
-``MIN_FREE`` seconds after the first contact (chosen by position, not by its outcome), and
-the change of Gamma over it is reported; so is the paper's own window.
+The paper shows the estimate improving from 4.5 to 6 s without a collision. The claim is
+judged on that window when the probe touches nothing in it in our run too: its statement is
+about those 1.5 s, and a stretch picked elsewhere answers another question (the first
+contact-free stretch after the first contact starts a moment after one touch, when the
+estimate rests on a handful of contact samples and barely moves). Where our run has contacts
+in the paper's window the claim falls back on the first contact-free stretch of at least
+``MIN_FREE`` seconds after the first contact (chosen by position, not by its outcome). Both are
+reported, with every contact-free stretch and the net change of Gamma over all of them.
 Depends on :mod:`ergoprobe.experiments.analysis`.
 """
 
@@ -29,6 +33,13 @@ TITLE = "Fig. sine: estimating without touching"
 #: Shortest contact-free stretch reported, seconds (the paper's is 1.5 s).
 MIN_FREE = 1.0
 PAPER_WINDOW = (4.5, 6.0)
+#: Why the claim fails where it does (measured on the full run; docs/experiments.md).
+SINE_WHY = (
+    "loop differs: our trajectory is not the paper's; where the probe touches the surface inside 4.5-6 s the "
+    "claim falls back on the first contact-free stretch, which can start a moment after the first touch, when "
+    "the estimate rests on a few samples and barely moves (full run: 1.6-3.2 s, +0.2 %). Every later stretch "
+    "improved Gamma, and with the paper's target and level 0.5 all four stretches do"
+)
 
 
 def plan(config: ExperimentConfig) -> list[RunSpec]:
@@ -102,30 +113,38 @@ def _numbers(res: RunResult, free: list[Interval]) -> dict[str, Any]:
 
 
 def _claim(numbers: dict[str, Any], first: Interval | None, worst: Interval | None, n_free: int) -> Claim:
-    """The claim that the estimate improves without contact, over the first contact-free stretch."""
+    """The claim that the estimate improves without contact: over the paper's window when it is
+    contact-free in our run, else over the first contact-free stretch of ``MIN_FREE`` seconds."""
     w0, w1 = PAPER_WINDOW
     pw = numbers["paper_window"]
+    parts = [
+        f"paper's window {w0:g}-{w1:g} s {'contact-free' if pw['contact_free'] else 'has contacts'} in our run, "
+        f"Gamma {pw['gamma0']:.4f} -> {pw['gamma1']:.4f} ({pw['change']:+.4f})"
+    ]
     if first is None:
-        ours, value = f"no contact-free stretch of {MIN_FREE:g} s after the first contact", float("nan")
+        parts.append(f"no contact-free stretch of {MIN_FREE:g} s after the first contact")
     else:
         assert worst is not None
-        ours = (
+        parts += [
             f"first contact-free stretch >= {MIN_FREE:g} s: {first.t0:.1f}-{first.t1:.1f} s, Gamma "
-            f"{first.gamma0:.4f} -> {first.gamma1:.4f} ({100 * first.relative_change:+.0f} %); "
-            f"{numbers['n_intervals_improving']} of {n_free} such stretches improve Gamma; "
-            f"paper's window {w0:g}-{w1:g} s {'contact-free' if pw['contact_free'] else 'has contacts'} in our run, "
-            f"change {pw['change']:+.4f}; largest change over a stretch {worst.change:+.4f} "
-            f"({worst.t0:.1f}-{worst.t1:.1f} s)"
-        )
-        value = first.change
+            f"{first.gamma0:.4f} -> {first.gamma1:.4f} ({100 * first.relative_change:+.0f} %)",
+            f"{numbers['n_intervals_improving']} of {n_free} such stretches improve Gamma, net change over all "
+            f"contact-free snapshot intervals {numbers['gamma_change']['free']:+.4f}",
+            f"largest change over a stretch {worst.change:+.4f} ({worst.t0:.1f}-{worst.t1:.1f} s)",
+        ]
+    if pw["contact_free"]:
+        value = pw["change"]
+    else:
+        value = first.change if first is not None else float("nan")
     return Claim(
         "Non-contact motion reshapes the estimate (Fig. sine)",
         f"estimate improves from {w0:g} to {w1:g} s without a collision",
-        ours,
+        "; ".join(parts),
         value,
         "<",
         0.0,
-        "Gamma change < 0",
+        f"Gamma change < 0 over {w0:g}-{w1:g} s (where it has contacts: over the first stretch)",
+        why=SINE_WHY,
     )
 
 
