@@ -77,14 +77,23 @@ def test_neighbour_search_equals_the_dense_blend(dim):
 
 def test_tangent_step_changes_only_the_reported_estimate():
     """The path and the target are those of a run without it; the reported estimate differs
-    and is closer to the truth on a clean run; a position error turns it off."""
+    and, within 0.02 of the surface contacts (where the lines decide), has a third of the
+    wrong cells or fewer; a position error turns it off."""
+    from scipy.spatial import cKDTree
+
+    from ergoprobe.sim import eval_grid_for
+
     scene = ep.load_scene("square")
     on = ep.simulate(scene, ep.RunConfig(duration=8.0), seed=0)
     off = ep.simulate(scene, ep.RunConfig(duration=8.0, tangent_width=0.0), seed=0)
     np.testing.assert_array_equal(on.arrays["x"], off.arrays["x"])
     np.testing.assert_array_equal(on.arrays["snap_P"], off.arrays["snap_P"])
     assert not np.array_equal(on.arrays["est_mask"], off.arrays["est_mask"])
-    assert on.metrics["iou"] > off.metrics["iou"]
+    g = eval_grid_for(scene.bounds, ep.RunConfig())
+    true = (scene.sdf(g.points) <= 0).reshape(g.shape)
+    near = (cKDTree(on.arrays["surface_X"]).query(g.points)[0] < 0.02).reshape(g.shape)
+    wrong_on, wrong_off = ((near & (r.arrays["est_mask"] != true)).sum() for r in (on, off))
+    assert 3 * wrong_on <= wrong_off
     noisy = ep.RunConfig(duration=3.0, position_noise=0.005)
     a = ep.simulate(scene, noisy, seed=1)
     b = ep.simulate(scene, noisy.replace(tangent_width=0.0), seed=1)
@@ -113,3 +122,32 @@ def test_the_clipped_distance_on_a_box_equals_the_whole_grids(dim):
     np.testing.assert_allclose(clipped_distance(solid, grid, idx, reach), full, atol=1e-12)
     inner = np.nonzero(np.linalg.norm(grid.points - 0.45, axis=1) < 0.05)[0]  # deep inside: clipped
     np.testing.assert_array_equal(clipped_distance(solid, grid, inner, reach), -cap)
+
+
+def test_away_from_the_contacts_the_reported_estimate_keeps_the_papers_level():
+    """On exact positions the lines are blended with ``{P >= 0.5}`` moved onto the contacts,
+    not with the lower level through the contacts: the reported estimate is that composition,
+    and it lies inside the one blended with the contact level wherever no contact is near."""
+    from ergoprobe.estimate.base import shape_mask, through_contacts
+    from ergoprobe.explorer import TANGENT_LEVEL, TANGENT_PRIOR, cell_counts
+    from ergoprobe.sim import eval_grid_for, simulate_full
+
+    scene = ep.load_scene("triangle")
+    _, ex = simulate_full(scene, ep.RunConfig(duration=6.0), seed=3)
+    g = eval_grid_for(scene.bounds, ex.config)
+    est = ex.estimate(g)
+    assert est.level < TANGENT_LEVEL  # the case the rule is for
+    counts = cell_counts(g, ex.surface_points)
+    width = 0.5 * ex.config.svm.sigma_for(2)
+    X, N = ex.surface_points, ex._surface_n.view()
+    known = np.isfinite(N).all(axis=1)
+
+    def reported(level: float) -> np.ndarray:
+        moved = through_contacts(shape_mask(est.P, level), counts, g, width, 0.05)
+        return through_tangents(moved, g, X[known], N[known], ex.config.tangent_width, TANGENT_PRIOR)
+
+    np.testing.assert_array_equal(est.mask, reported(TANGENT_LEVEL))
+    low = reported(est.level)
+    far = (signed_distance(shape_mask(counts.reshape(g.shape), 0.5), g) > 0.1).reshape(g.shape)
+    assert not (est.mask & ~low & far).any()
+    assert (low & ~est.mask).any()

@@ -86,6 +86,12 @@ FAR_SHIFT = 1.5
 #: tangent lines (:func:`~ergoprobe.estimate.base.through_tangents`), in contacts at zero
 #: distance: a hundredth, so that within about two widths of a contact its line decides.
 TANGENT_PRIOR = 0.01
+#: ``tangent_width > 0``: the estimate the tangent lines are blended with is the level set at
+#: this posterior level where the level through the contacts is lower, moved onto the contacts.
+#: Near a contact its line decides whatever the level; away from every contact the paper's
+#: ``{P >= 0.5}`` does not bulge into surface the probe has not touched, as a level lowered by
+#: the free readings beside the contacts does (docs/tuning.md).
+TANGENT_LEVEL = 0.5
 
 
 def level_mode(config: RunConfig, estimator: Estimator) -> str | float:
@@ -487,17 +493,25 @@ class Explorer:
         sd = cfg.position_sd
         return through_contacts(solid, surface_counts, grid, width, max(SURFACE_CLIP, 3.0 * sd), FAR_SHIFT * sd)
 
+    def _tangents_apply(self) -> bool:
+        """Whether the reported estimate takes the tangent-line step: ``config.tangent_width >
+        0``, exact positions, 2D and a surface contact. (In 3D the contacts are too sparse for
+        the step to pay for its cost: docs/3d.md.)"""
+        cfg = self.config
+        return (
+            cfg.tangent_width > 0.0
+            and self.dim == 2
+            and self.exact_positions
+            and cfg.position_sd == 0.0
+            and len(self._surface) > 0
+        )
+
     def _onto_tangents(self, solid: np.ndarray, grid: Grid) -> np.ndarray:
-        """``config.tangent_width > 0``, exact positions and 2D: the solid laid on the tangent
-        lines of the surface contacts with a known normal
-        (:func:`~ergoprobe.estimate.base.through_tangents`); else ``solid`` as it is. (In 3D
-        the contacts are too sparse for the step to pay for its cost: docs/3d.md.)"""
-        width, cfg = self.config.tangent_width, self.config
-        if width <= 0.0 or self.dim != 2 or not self.exact_positions or cfg.position_sd > 0.0 or not len(self._surface):
-            return solid
+        """The solid laid on the tangent lines of the surface contacts with a known normal
+        (:func:`~ergoprobe.estimate.base.through_tangents`)."""
         X, N = self.surface_points, self._surface_n.view()
         known = np.isfinite(N).all(axis=1)
-        return through_tangents(solid, grid, X[known], N[known], width, TANGENT_PRIOR)
+        return through_tangents(solid, grid, X[known], N[known], self.config.tangent_width, TANGENT_PRIOR)
 
     # -- acting ----------------------------------------------------------------------------
     def observation(self) -> Observation:
@@ -548,7 +562,11 @@ class Explorer:
             return Estimate(g, P, float(level), solid, np.zeros(g.shape, dtype=bool), fitted)
         mask = solid
         if (self.mode if mode is None else mode) == "surface":
-            mask = self._onto_tangents(self._onto_contacts(solid, counts, g), g)
+            if self._tangents_apply():
+                mask = shape_mask(P, TANGENT_LEVEL) if level < TANGENT_LEVEL else solid
+                mask = self._onto_tangents(self._onto_contacts(mask, counts, g), g)
+            else:
+                mask = self._onto_contacts(solid, counts, g)
         mask = self._reported(mask, level, seen, g)
         if self.probe_radius > 0:
             mask = erode(mask, g, self.probe_radius)
