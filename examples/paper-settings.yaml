@@ -7,4 +7,5 @@ estimate_level: 0.5
 target:
   band: null
   uniform: 0.0
+  uniform_3d: null  # in 3D too
   novelty: null

@@ -325,3 +325,21 @@ def test_estimators_declare_level_and_reach():
     assert est.reach(np.nextafter(p, 1.0)) is None
     assert PaperSVM().fit(X, y).reach(0.0) is None
     assert GPShape(bounds=[[0, 1], [0, 1]]).fit(X, y).reach(0.0) is None
+
+
+@pytest.mark.parametrize(("dim", "uniform_3d", "share"), [(2, 0.1, 0.2), (3, 0.1, 0.1), (3, None, 0.2), (3, 0.0, 0.0)])
+def test_uniform_share_per_dimension(dim, uniform_3d, share):
+    """``target.uniform_3d`` is the share of a 3D workspace (``None``: ``uniform``); the
+    floor of the target is that share spread over the workspace."""
+    from ergoprobe.errors import ConfigError
+    from ergoprobe.estimate.target import TargetConfig, posterior_target
+
+    g = Grid(np.array([[0.0, 1.0]] * dim), (12,) * dim)
+    P = np.zeros(g.shape)
+    P[(slice(2, 5),) * dim] = 0.9
+    cfg = TargetConfig(band=None, uniform=0.2, uniform_3d=uniform_3d, novelty=None)
+    Phi = posterior_target(P, None, g, cfg)
+    assert cfg.uniform_for(dim) == share
+    np.testing.assert_allclose(Phi.min(), share / (g.size * g.cell_volume), rtol=1e-12)
+    with pytest.raises(ConfigError, match="target.uniform_3d"):
+        TargetConfig(uniform_3d=1.0)

@@ -42,7 +42,8 @@ def _target_reference(P, solid, grid, cfg, contacts):
     depth[box] = distance_transform_edt(solid[box], sampling=grid.spacing)
     score = score * np.exp(-((depth / cfg.band) ** 2))
     Phi = normalize_density(score, grid)
-    return (1.0 - cfg.uniform) * Phi + cfg.uniform / (grid.size * grid.cell_volume)
+    u = cfg.uniform_for(len(grid.shape))
+    return (1.0 - u) * Phi + u / (grid.size * grid.cell_volume)
 
 
 def test_target_in_place_equals_the_formula():

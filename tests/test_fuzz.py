@@ -183,7 +183,7 @@ TOP += ["snapshot_every", "walls", "controller", "estimator", "estimate_level", 
 TABLES = {
     "esac": ["T", "R", "q", "alpha_d", "u_max", "saturation", "mode", "beta", "barrier_weight"],
     "svm": ["sigma", "C", "cell", "weight", "sigma_3d", "cell_3d"],
-    "target": ["band", "uniform", "score", "novelty"],
+    "target": ["band", "uniform", "uniform_3d", "score", "novelty"],
     "sensing": ["preset", "jitter", "offset", "drift", "latency", "p_false_contact"],
     "gp": ["sigma", "inducing", "cell", "likelihood"],
     "baselines": ["v_max", "geer_candidates", "lawn_spacing"],

@@ -34,7 +34,12 @@ class TargetConfig:
         Depth scale inside the estimated solid over which the posterior is kept (workspace
         units); ``None`` for the paper's unmasked posterior.
     uniform
-        Share of uniform density mixed in, in ``[0, 1)``.
+        Share of uniform density mixed in, in ``[0, 1)``: coverage of space not explored yet,
+        where objects not found yet may be.
+    uniform_3d
+        The share in 3D; ``None`` for ``uniform``. Smaller, because a solid fills a smaller
+        part of a volume than of a plane: the uniform share spread over the unit cube kept
+        the probe away from the surface it was estimating (docs/3d.md).
     score
         ``"posterior"``: ``P(y=1|x)`` (the paper); ``"uncertainty"``: ``4 P (1 - P)``, the
         variance of the binary measurement, highest on the estimated boundary;
@@ -48,6 +53,7 @@ class TargetConfig:
 
     band: float | None = 0.05
     uniform: float = 0.2
+    uniform_3d: float | None = 0.1
     score: str = "posterior"
     novelty: float | None = 10.0
 
@@ -59,14 +65,23 @@ class TargetConfig:
 
         if self.band is not None and not (isinstance(self.band, int | float) and self.band > 0):
             raise ConfigError(f"must be a positive number or null, got {self.band!r}", key="target.band")
-        if not (isinstance(self.uniform, int | float) and 0.0 <= self.uniform < 1.0):
-            raise ConfigError(f"must be in [0, 1), got {self.uniform!r}", key="target.uniform")
+        for key in ("uniform", "uniform_3d"):
+            v = getattr(self, key)
+            if v is None and key == "uniform_3d":
+                continue
+            if not (isinstance(v, int | float) and 0.0 <= v < 1.0):
+                null = " or null" if key == "uniform_3d" else ""
+                raise ConfigError(f"must be in [0, 1){null}, got {v!r}", key=f"target.{key}")
         if self.novelty is not None and (
             isinstance(self.novelty, bool) or not (isinstance(self.novelty, int | float) and self.novelty > 0)
         ):
             raise ConfigError(f"must be a positive number or null, got {self.novelty!r}", key="target.novelty")
         if self.score not in SCORES:
             raise ConfigError(f"must be one of {', '.join(SCORES)}, got {self.score!r}", key="target.score")
+
+    def uniform_for(self, dim: int) -> float:
+        """The uniform share of a ``dim``-dimensional workspace."""
+        return self.uniform if dim != 3 or self.uniform_3d is None else self.uniform_3d
 
 
 SCORES = ("posterior", "uncertainty", "mix")
@@ -154,6 +169,7 @@ def posterior_target(
         depth = distance_transform_edt(solid[box], sampling=grid.spacing)
         score[box] *= np.exp(-((depth / config.band) ** 2))
     Phi = normalize_density(score, grid)
-    if config.uniform > 0:
-        Phi = (1.0 - config.uniform) * Phi + config.uniform / (grid.size * grid.cell_volume)
+    uniform = config.uniform_for(len(grid.shape))
+    if uniform > 0:
+        Phi = (1.0 - uniform) * Phi + uniform / (grid.size * grid.cell_volume)
     return Phi
