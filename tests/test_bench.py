@@ -166,3 +166,32 @@ def test_a_memory_child_reads_its_own_peak_not_its_parents():
     r = memory_case(0.5, 0.05)
     assert parent[-1] == 1.0
     assert r["rss_after_imports_mb"] <= r["peak_rss_mb"] < 300.0
+
+
+def test_rescore_keeps_runs_and_its_default_rule_scores_them_as_the_run_did(tmp_path):
+    """``benchmarks/rescore.py``: a kept run is not simulated again, the default rule gives the
+    run's own IoU and area error, and a rule may set only what does not steer the probe."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    bench_dir = Path(__file__).resolve().parents[1] / "benchmarks"
+    sys.path.insert(0, str(bench_dir))
+    try:
+        spec = importlib.util.spec_from_file_location("rescore", bench_dir / "rescore.py")
+        rescore = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(rescore)
+    finally:
+        sys.path.remove(str(bench_dir))
+    quality = _quality()
+    (run,) = quality.specs_for("clean", {}, "circle", 1, 2.0, tmp_path / "meshes")[1]
+    path = rescore.keep(run, tmp_path)
+    stamp = path.stat().st_mtime_ns
+    assert rescore.keep(run, tmp_path) == path and path.stat().st_mtime_ns == stamp
+    from ergoprobe.sim import simulate
+
+    m = simulate(run.scene, run.config, seed=run.seed).metrics
+    assert rescore.score(path, {}) == (m["iou"], m["area_error"])
+    rescore.check_rule("ok", {"TANGENT_LEVEL": 0.0, "level_width": 0.05, "mode": "contacts"})
+    with pytest.raises(SystemExit, match=r"unknown key\(s\) K;"):
+        rescore.check_rule("steers", {"K": 12})
