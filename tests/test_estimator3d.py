@@ -192,3 +192,58 @@ def test_bench_times_the_3d_update_beside_its_reference(torus_samples):
     assert "| run wall (s) | torus 40 s | 6.00 | 15.0 | 2.5x |" in text
     assert "`estimator_update_ms[torus_40s]` = 4 <= 5: met" in text
     assert "`run_wall_s[torus_40s]` = 6 <= 5: NOT met" in text
+
+
+@pytest.mark.parametrize("shape", [(12, 10, 9), (14, 8)])
+def test_extended_operator_equals_one_built_anew(shape):
+    """``SampledOperator.extended``: new cells in held rows are inserted, new rows rebuild; both
+    give the operator built from scratch on the larger set (the same structure, the same bits)."""
+    rng = np.random.default_rng(3)
+    P = [rng.standard_normal((n, max(2, n - 3))) for n in shape]
+    size = int(np.prod(shape))
+    inner = np.zeros(shape, dtype=bool)
+    inner[tuple(slice(1, n - 1) for n in shape)] = True
+    cells = np.sort(rng.choice(np.flatnonzero(inner), size=size // 6, replace=False))
+    op = SampledOperator(P, cells)
+    same_rows = np.flatnonzero(np.isin(np.unravel_index(np.arange(size), shape)[0], op.rows[0]))
+    if len(shape) == 3:
+        same_rows = same_rows[np.isin(np.unravel_index(same_rows, shape)[1], op.rows[1])]
+    more = np.union1d(cells, rng.choice(np.setdiff1d(same_rows, cells), size=7, replace=False))
+    corner = np.union1d(more, [0, size - 1])  # rows no cell held before
+    V = rng.standard_normal(tuple(p.shape[1] for p in P))
+    for new in (more, corner):
+        ext, ref = op.extended(new), SampledOperator(P, new)
+        assert ext.lead == ref.lead
+        for name in ("cells", "line", "last", "last2"):
+            np.testing.assert_array_equal(getattr(ext, name), getattr(ref, name))
+        np.testing.assert_array_equal(ext.S.indptr, ref.S.indptr)
+        r = rng.standard_normal(len(new))
+        np.testing.assert_array_equal(ext.forward(V), ref.forward(V))
+        np.testing.assert_array_equal(ext.adjoint(r), ref.adjoint(r))
+        # the float32 copy shares the line matrix; each product sets its data first
+        single = ext.astype(np.float32)
+        np.testing.assert_allclose(single.adjoint(r), ext.adjoint(r), atol=1e-5 * np.abs(ext.adjoint(r)).max())
+        np.testing.assert_array_equal(ext.adjoint(r), ref.adjoint(r))
+        few = new[rng.choice(len(new), size=5, replace=False)]
+        np.testing.assert_allclose(
+            ext.at_cells(V, few), GridOperator(P).forward(V).ravel()[few], rtol=1e-12, atol=1e-12
+        )
+    assert op.extended(more).P[0] is op.P[0]  # held rows: the row maps shared
+
+
+def test_streamed_decision_values_equal_a_fresh_product(torus_samples):
+    """The decision values a 3D update starts from (the last fit's, plus the new cells' own
+    contractions) equal the whole product at the iterate, to rounding."""
+    X, y = torus_samples
+    est = FastSVM(sigma=0.12, cell=0.02, bounds=BOX, rank_tol=1e-6, operator="sampled", precision="float32")
+    for j in range(0, 1500, 10):
+        est.partial_fit(X[j : j + 10], y[j : j + 10])
+        op, _, _ = est._operator(est.store_)
+        fresh = op.forward(est.V_) + est.intercept_
+        np.testing.assert_allclose(est.f_train_, fresh[np.isin(op.cells, est._f_cells)], rtol=0, atol=1e-10)
+    est.store_.add(X[1500:1510], y[1500:1510])
+    op, _, _ = est._operator(est.store_)
+    assert len(op.cells) > len(est._f_cells)
+    np.testing.assert_allclose(
+        est._decision_on(op, est.V_, est.intercept_), op.forward(est.V_) + est.intercept_, rtol=0, atol=1e-10
+    )

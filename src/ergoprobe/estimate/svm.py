@@ -261,30 +261,58 @@ class SampledOperator:
         ``(m,)`` sorted flat indices of the sampled cells in the grid of shape ``(N_1, ..., N_n)``.
 
     :meth:`astype` gives the same operator in another precision (its inputs cast, its
-    results float64).
+    results float64); :meth:`extended` the operator on more cells, reusing what it can.
     """
 
     def __init__(self, P: list[Array], cells: np.ndarray):
-        shape = tuple(p.shape[0] for p in P)
-        idx = np.unravel_index(cells, shape)
-        self.cells, self.dtype = cells, np.dtype(np.float64)
+        self.maps = P  # the whole per-axis maps, for extended()
+        self.shape = tuple(p.shape[0] for p in P)
+        idx = np.unravel_index(cells, self.shape)
+        self.dtype = np.dtype(np.float64)
         # the rows of each leading axis that hold a sampled cell (the others are skipped) and
-        # each cell's place among them
-        held = [np.bincount(i, minlength=n) > 0 for i, n in zip(idx[:-1], shape, strict=False)]
-        self.rows = [np.flatnonzero(h) for h in held]
-        local = [(np.cumsum(h) - 1)[i] for h, i in zip(held, idx[:-1], strict=True)]
+        # each grid row's place among them
+        self.held = [np.bincount(i, minlength=n) > 0 for i, n in zip(idx[:-1], self.shape, strict=False)]
+        self.rows = [np.flatnonzero(h) for h in self.held]
+        self.local = [np.cumsum(h) - 1 for h in self.held]
         self.lead = tuple(len(rows) for rows in self.rows)
-        self.P = [np.ascontiguousarray(p[rows], dtype=self.dtype) for p, rows in zip(P, self.rows, strict=False)]
+        self.P = [np.ascontiguousarray(p[rows]) for p, rows in zip(P, self.rows, strict=False)]
         self.Pt = [p.T.copy() for p in self.P]
         self.Pt2 = [(p * p).T.copy() for p in self.P]
-        # (m,) the cell's grid line; the cells are sorted, so the lines are too
-        self.line = np.ravel_multi_index(local, self.lead)
+        self._cells(cells, self._lines(idx[:-1]), np.take(P[-1], idx[-1], axis=0))
+
+    def _lines(self, lead_idx: tuple[np.ndarray, ...]) -> np.ndarray:
+        """``(m,)`` each cell's grid line among the held rows, from its leading-axis indices."""
+        return np.ravel_multi_index([loc[i] for loc, i in zip(self.local, lead_idx, strict=True)], self.lead)
+
+    def _cells(self, cells: np.ndarray, line: np.ndarray, last: np.ndarray) -> None:
+        """Set the per-cell part: the cells, their lines ``(m,)`` and last-axis maps ``(m, r_n)``."""
+        self.cells, self.line = cells, line  # the cells are sorted, so the lines are too
         m, n_lines = len(cells), int(np.prod(self.lead))
         indptr = np.zeros(n_lines + 1, dtype=np.int64)
-        np.cumsum(np.bincount(self.line, minlength=n_lines), out=indptr[1:])
-        self.S = csr_matrix((np.ones(m, dtype=self.dtype), np.arange(m), indptr), shape=(n_lines, m))
-        self.last = np.ascontiguousarray(P[-1][idx[-1]], dtype=self.dtype)  # (m, r_n)
+        np.cumsum(np.bincount(line, minlength=n_lines), out=indptr[1:])
+        # one matrix for every precision: each product sets its data (the cell values) first
+        self.S = csr_matrix((np.ones(m), np.arange(m), indptr), shape=(n_lines, m))
+        self.last = last.astype(self.dtype, copy=False)  # (m, r_n)
         self.last2 = self.last * self.last
+        self._ones = np.ones(last.shape[1], dtype=self.dtype)
+
+    def extended(self, cells: np.ndarray) -> SampledOperator:
+        """The operator on ``cells`` ``(m',)``, sorted, a superset of :attr:`cells`, in float64.
+
+        When the new cells lie in rows already held, the row maps are shared and only the new
+        cells' lines and last-axis rows are inserted; otherwise it is built anew. Equal to
+        ``SampledOperator(P, cells)`` either way.
+        """
+        fresh = np.setdiff1d(cells, self.cells, assume_unique=True)
+        idx = np.unravel_index(fresh, self.shape)
+        superset = len(cells) == len(self.cells) + len(fresh)
+        if self.dtype != np.float64 or not superset or not all(h[i].all() for h, i in zip(self.held, idx[:-1], strict=False)):
+            return SampledOperator(self.maps, cells)
+        out = copy.copy(self)
+        at = np.searchsorted(self.cells, fresh)
+        last = np.insert(self.last, at, np.take(self.maps[-1], idx[-1], axis=0), axis=0)
+        out._cells(cells, np.insert(self.line, at, self._lines(idx[:-1])), last)
+        return out
 
     def astype(self, dtype: type) -> SampledOperator:
         """This operator with its products in ``dtype`` (``numpy.float32`` halves their
@@ -294,7 +322,7 @@ class SampledOperator:
         for name in ("P", "Pt", "Pt2"):
             setattr(out, name, [m.astype(out.dtype) for m in getattr(self, name)])
         out.last, out.last2 = self.last.astype(out.dtype), self.last2.astype(out.dtype)
-        out.S = self.S.astype(out.dtype)  # its own data array: _back writes into it
+        out._ones = self._ones.astype(out.dtype)
         return out
 
     def _lead(self, V: np.ndarray) -> np.ndarray:
@@ -307,7 +335,9 @@ class SampledOperator:
 
     def forward(self, V: np.ndarray) -> np.ndarray:
         T = self._lead(V).reshape(-1, V.shape[-1])
-        return np.einsum("cz,cz->c", T[self.line], self.last).astype(np.float64, copy=False)
+        rows = np.take(T, self.line, axis=0)  # (m, r_n): each cell's line (take: faster than indexing)
+        rows *= self.last
+        return (rows @ self._ones).astype(np.float64, copy=False)  # the row sums, one matrix-vector product
 
     def _back(self, r: np.ndarray, last: np.ndarray, Pt: list[Array]) -> np.ndarray:
         self.S.data = np.asarray(r, dtype=self.dtype)  # the cells are sorted by line, so CSR order is cell order
@@ -323,6 +353,15 @@ class SampledOperator:
 
     def diagonal(self, D: np.ndarray) -> np.ndarray:
         return self._back(D, self.last2, self.Pt2)
+
+    def at_cells(self, V: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """``(k,)`` ``Phi V`` at a few flat cells ``(k,)`` of the grid, by their own contractions
+        (``k r^n`` work: for the cells new since the last fit), float64."""
+        Q = [np.take(p, i, axis=0) for p, i in zip(self.maps, np.unravel_index(cells, self.shape), strict=True)]
+        T = Q[0] @ V.reshape(V.shape[0], -1)  # (k, r_2 ... r_n)
+        for q in Q[1:]:
+            T = np.einsum("ka,kab->kb", q, T.reshape(len(cells), q.shape[1], -1))  # contract the next axis
+        return T.reshape(len(cells))
 
 
 class FastSVM:
@@ -466,6 +505,7 @@ class FastSVM:
             self.intercept_ = -1.0
             self._ext = {}
             self._sampled = self._sampled_cg = None
+            self._f_cells: np.ndarray | None = None  # the cells of f_train_ on the sampled path
         return self.store_
 
     def fit(self, X: Points, y: Array) -> FastSVM:
@@ -549,7 +589,7 @@ class FastSVM:
             return GridOperator(self.P_), *self._weights(*store.images())
         op = self._sampled
         if op is None or not np.array_equal(op.cells, cells):  # new cells: a new structure
-            op = self._sampled = SampledOperator(self.P_, cells)
+            op = self._sampled = SampledOperator(self.P_, cells) if op is None else op.extended(cells)
             self._sampled_cg = op if self.precision == "float64" else op.astype(np.dtype(self.precision))
         return op, *self._weights(store.count[0, cells], store.count[1, cells])
 
@@ -576,7 +616,7 @@ class FastSVM:
         cg_op = op if cg_op is None else cg_op
         eps = 1e-6  # keeps the intercept's direction positive definite
         V, b = self.V_, self.intercept_
-        f = op.forward(V) + b
+        f = self._decision_on(op, V, b)
         obj = self._objective(V, b, f, c0, c1, eps)
         cg_total = 0
         g_first = None
@@ -607,7 +647,31 @@ class FastSVM:
             V, b, f, obj = V + t * dV, b + t * db, f + t * df, new
         self.f_train_ = f
         self.V_, self.intercept_ = V, float(b)
+        self._f_cells = op.cells if isinstance(op, SampledOperator) else None
         return step, cg_total
+
+    def _decision_on(self, op: GridOperator | SampledOperator, V: np.ndarray, b: float) -> np.ndarray:
+        """``f = V x_i P_i + b`` on the operator's cells.
+
+        On the sampled cells, the last fit's ``f_train_`` (at this very ``V, b``) on the cells
+        it had, and the cells new since then by their own contractions
+        (:meth:`SampledOperator.at_cells`): a whole product saved per update. Equal to
+        ``op.forward(V) + b`` to rounding (``f_train_`` was summed along the line searches).
+        """
+        old = getattr(self, "_f_cells", None)
+        if not isinstance(op, SampledOperator) or old is None:
+            return op.forward(V) + b
+        cells = op.cells
+        at = np.searchsorted(cells, old)  # the store only gains cells: old is a subset of cells
+        if len(old) > len(cells) or not np.array_equal(np.take(cells, at, mode="clip"), old):
+            return op.forward(V) + b
+        f = np.empty(len(cells))
+        f[at] = self.f_train_
+        fresh = np.ones(len(cells), dtype=bool)
+        fresh[at] = False
+        if fresh.any():
+            f[fresh] = op.at_cells(V, cells[fresh]) + b
+        return f
 
     @staticmethod
     def _objective(V: np.ndarray, b: float, f: GridValues, c0: GridValues, c1: GridValues, eps: float) -> float:
