@@ -261,14 +261,15 @@ class SampledOperator:
         ``(m,)`` sorted flat indices of the sampled cells in the grid of shape ``(N_1, ..., N_n)``.
 
     :meth:`astype` gives the same operator in another precision (its inputs cast, its
-    results float64); :meth:`extended` the operator on more cells, reusing what it can.
+    results float64 or, for the conjugate-gradient steps, in that precision too);
+    :meth:`extended` the operator on more cells, reusing what it can.
     """
 
     def __init__(self, P: list[Array], cells: np.ndarray):
         self.maps = P  # the whole per-axis maps, for extended()
         self.shape = tuple(p.shape[0] for p in P)
         idx = np.unravel_index(cells, self.shape)
-        self.dtype = np.dtype(np.float64)
+        self.dtype = self.result_dtype = np.dtype(np.float64)
         # the rows of each leading axis that hold a sampled cell (the others are skipped) and
         # each grid row's place among them
         self.held = [np.bincount(i, minlength=n) > 0 for i, n in zip(idx[:-1], self.shape, strict=False)]
@@ -278,51 +279,54 @@ class SampledOperator:
         self.P = [np.ascontiguousarray(p[rows]) for p, rows in zip(P, self.rows, strict=False)]
         self.Pt = [p.T.copy() for p in self.P]
         self.Pt2 = [(p * p).T.copy() for p in self.P]
-        self._cells(cells, self._lines(idx[:-1]), np.take(P[-1], idx[-1], axis=0))
+        self.last_map = P[-1]  # (N_n, r_n)
+        self._ones = np.ones(P[-1].shape[1])
+        self._cells(cells, idx)
 
-    def _lines(self, lead_idx: tuple[np.ndarray, ...]) -> np.ndarray:
-        """``(m,)`` each cell's grid line among the held rows, from its leading-axis indices."""
-        return np.ravel_multi_index([loc[i] for loc, i in zip(self.local, lead_idx, strict=True)], self.lead)
-
-    def _cells(self, cells: np.ndarray, line: np.ndarray, last: np.ndarray) -> None:
-        """Set the per-cell part: the cells, their lines ``(m,)`` and last-axis maps ``(m, r_n)``."""
-        self.cells, self.line = cells, line  # the cells are sorted, so the lines are too
-        m, n_lines = len(cells), int(np.prod(self.lead))
-        indptr = np.zeros(n_lines + 1, dtype=np.int64)
-        np.cumsum(np.bincount(line, minlength=n_lines), out=indptr[1:])
-        # one matrix for every precision: each product sets its data (the cell values) first
-        self.S = csr_matrix((np.ones(m), np.arange(m), indptr), shape=(n_lines, m))
-        self.last = last.astype(self.dtype, copy=False)  # (m, r_n)
+    def _cells(self, cells: np.ndarray, idx: tuple[np.ndarray, ...], share: SampledOperator | None = None) -> None:
+        """Set the per-cell part from the cells ``(m,)`` and their grid indices: each cell's grid
+        line among the held rows, the line-by-cell matrix (``share``'s, if given) and the
+        last axis's map at the cells ``(m, r_n)``."""
+        self.cells = cells
+        if share is not None:
+            self.line, self.S = share.line, share.S
+        else:  # the cells are sorted, so their lines are too
+            self.line = np.ravel_multi_index([loc[i] for loc, i in zip(self.local, idx[:-1], strict=True)], self.lead)
+            m, n_lines = len(cells), int(np.prod(self.lead))
+            indptr = np.zeros(n_lines + 1, dtype=np.int64)
+            np.cumsum(np.bincount(self.line, minlength=n_lines), out=indptr[1:])
+            # one matrix for every precision: each product sets its data (the cell values) first
+            self.S = csr_matrix((np.ones(m), np.arange(m), indptr), shape=(n_lines, m))
+        self.last = np.take(self.last_map, idx[-1], axis=0)  # (m, r_n)
         self.last2 = self.last * self.last
-        self._ones = np.ones(last.shape[1], dtype=self.dtype)
 
-    def extended(self, cells: np.ndarray) -> SampledOperator:
-        """The operator on ``cells`` ``(m',)``, sorted, a superset of :attr:`cells`, in float64.
+    def extended(self, cells: np.ndarray, share: SampledOperator | None = None) -> SampledOperator:
+        """This operator on ``cells`` ``(m',)``, sorted, a superset of :attr:`cells`; its precision.
 
-        When the new cells lie in rows already held, the row maps are shared and only the new
-        cells' lines and last-axis rows are inserted; otherwise it is built anew. Equal to
-        ``SampledOperator(P, cells)`` either way.
+        When the new cells lie in rows already held, the row maps are kept and only the
+        per-cell part is rebuilt; otherwise all of it. Equal to
+        ``SampledOperator(P, cells).astype(...)`` either way. ``share``: the same operator on
+        ``cells`` in another precision, extended first; its lines and line matrix are reused.
         """
-        fresh = np.setdiff1d(cells, self.cells, assume_unique=True)
-        idx = np.unravel_index(fresh, self.shape)
-        superset = len(cells) == len(self.cells) + len(fresh)
-        if self.dtype != np.float64 or not superset or not all(h[i].all() for h, i in zip(self.held, idx[:-1], strict=False)):
-            return SampledOperator(self.maps, cells)
+        if share is not None and share.rows is not self.rows:  # share holds other rows
+            return share.astype(self.dtype, self.result_dtype)
+        idx = np.unravel_index(cells, self.shape)
+        if share is None and not all(h[i].all() for h, i in zip(self.held, idx[:-1], strict=False)):
+            return SampledOperator(self.maps, cells).astype(self.dtype, self.result_dtype)
         out = copy.copy(self)
-        at = np.searchsorted(self.cells, fresh)
-        last = np.insert(self.last, at, np.take(self.maps[-1], idx[-1], axis=0), axis=0)
-        out._cells(cells, np.insert(self.line, at, self._lines(idx[:-1])), last)
+        out._cells(cells, idx, share)
         return out
 
-    def astype(self, dtype: type) -> SampledOperator:
+    def astype(self, dtype: type, results: type = np.float64) -> SampledOperator:
         """This operator with its products in ``dtype`` (``numpy.float32`` halves their
-        cost and rounds them to about ``1e-7`` of their size); it shares the index structure."""
+        cost and rounds them to about ``1e-7`` of their size) and its results in ``results``;
+        it shares the index structure."""
         out = copy.copy(self)
-        out.dtype = np.dtype(dtype)
+        out.dtype, out.result_dtype = np.dtype(dtype), np.dtype(results)
         for name in ("P", "Pt", "Pt2"):
             setattr(out, name, [m.astype(out.dtype) for m in getattr(self, name)])
-        out.last, out.last2 = self.last.astype(out.dtype), self.last2.astype(out.dtype)
-        out._ones = self._ones.astype(out.dtype)
+        for name in ("last_map", "last", "last2", "_ones"):
+            setattr(out, name, getattr(self, name).astype(out.dtype))
         return out
 
     def _lead(self, V: np.ndarray) -> np.ndarray:
@@ -337,16 +341,16 @@ class SampledOperator:
         T = self._lead(V).reshape(-1, V.shape[-1])
         rows = np.take(T, self.line, axis=0)  # (m, r_n): each cell's line (take: faster than indexing)
         rows *= self.last
-        return (rows @ self._ones).astype(np.float64, copy=False)  # the row sums, one matrix-vector product
+        return (rows @ self._ones).astype(self.result_dtype, copy=False)  # the row sums: one matrix-vector product
 
     def _back(self, r: np.ndarray, last: np.ndarray, Pt: list[Array]) -> np.ndarray:
         self.S.data = np.asarray(r, dtype=self.dtype)  # the cells are sorted by line, so CSR order is cell order
         U = self.S @ last  # (lines, r_n): each line's cells summed
         if len(Pt) == 1:
-            return (Pt[0] @ U).astype(np.float64, copy=False)
+            return (Pt[0] @ U).astype(self.result_dtype, copy=False)
         N1, N2, rn = *self.lead, last.shape[1]
         W = (Pt[0] @ U.reshape(N1, N2 * rn)).reshape(-1, N2, rn)  # (r_1, N_2, r_n)
-        return np.matmul(Pt[1], W).astype(np.float64, copy=False)
+        return np.matmul(Pt[1], W).astype(self.result_dtype, copy=False)
 
     def adjoint(self, r: np.ndarray) -> np.ndarray:
         return self._back(r, self.last, self.Pt)
@@ -590,7 +594,13 @@ class FastSVM:
         op = self._sampled
         if op is None or not np.array_equal(op.cells, cells):  # new cells: a new structure
             op = self._sampled = SampledOperator(self.P_, cells) if op is None else op.extended(cells)
-            self._sampled_cg = op if self.precision == "float64" else op.astype(np.dtype(self.precision))
+            cg = self._sampled_cg
+            if self.precision == "float64":
+                self._sampled_cg = op
+            elif cg is None or cg is self._sampled:  # the CG's vectors in its products' precision
+                self._sampled_cg = op.astype(np.dtype(self.precision), results=np.dtype(self.precision))
+            else:
+                self._sampled_cg = cg.extended(cells, share=op)
         return op, *self._weights(store.count[0, cells], store.count[1, cells])
 
     def _newton(
@@ -636,7 +646,8 @@ class FastSVM:
             g_first = gnorm if g_first is None else g_first
             if gnorm <= 1e-7 * g_first or gnorm <= 1e-12:
                 break
-            dV, db, dF, n_cg = self._pcg((D, cg_op, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm)
+            D_cg = D.astype(M_V.dtype, copy=False)  # in the CG's precision, like its products
+            dV, db, dF, n_cg = self._pcg((D_cg, cg_op, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm)
             cg_total += n_cg
             # backtracking on the exact (piecewise quadratic, convex) objective; f is affine in t
             # the CG summed Phi dV from its products (Phi linear) when they were op's own
@@ -706,15 +717,18 @@ class FastSVM:
         """Jacobi-preconditioned CG for the Newton step ``[dV, db]`` from ``(I + Phi^T D Phi) d = -[gV, gb]``.
 
         ``precond = (M_V, M_b)`` the Hessian's diagonal; at most ``max_cg`` steps or until the
-        residual norm falls to ``stop``. Returns ``dV, db``, ``Phi dV`` (summed from the
-        products' ``Phi p``, which saves the line search a product) and the CG steps taken.
+        residual norm falls to ``stop``. The vectors ``(r_1, ..., r_n)`` are kept in ``M_V``'s
+        precision, that of the system's products. Returns ``dV`` (float64), ``db``, ``Phi dV``
+        (summed from the products' ``Phi p``, which saves the line search a product) and the
+        CG steps taken.
         """
         M_V, M_b = precond
-        dV, db, dF = np.zeros_like(gV), 0.0, 0.0
-        rV, rb = -gV, -gb
-        zV, zb = rV / M_V, rb / M_b
+        inv_M = np.reciprocal(M_V)  # z = M^-1 r by products (a division costs more)
+        rV, rb = -gV.astype(M_V.dtype, copy=False), -gb
+        dV, db, dF = np.zeros_like(rV), 0.0, 0.0
+        zV, zb = rV * inv_M, rb / M_b
         pV, pb = zV.copy(), zb
-        tmp = np.empty_like(gV)  # the vector updates run in place, in the same operations
+        tmp = np.empty_like(rV)  # the vector updates run in place, in the same operations
         rz = float(np.vdot(rV, zV)) + rb * zb
         steps = 0
         for _ in range(max_cg):
@@ -728,13 +742,13 @@ class FastSVM:
             steps += 1
             if np.sqrt(float(np.vdot(rV, rV)) + rb * rb) <= stop:
                 break
-            zV, zb = np.divide(rV, M_V, out=zV), rb / M_b
+            zV, zb = np.multiply(rV, inv_M, out=zV), rb / M_b
             rz_new = float(np.vdot(rV, zV)) + rb * zb
             pV *= rz_new / rz  # p = z + beta p
             pV += zV
             pb = zb + (rz_new / rz) * pb
             rz = rz_new
-        return dV, db, dF, steps
+        return dV.astype(np.float64, copy=False), db, dF, steps
 
     @staticmethod
     def _backtrack(
