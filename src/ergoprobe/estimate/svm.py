@@ -647,7 +647,7 @@ class FastSVM:
             if gnorm <= 1e-7 * g_first or gnorm <= 1e-12:
                 break
             D_cg = D.astype(M_V.dtype, copy=False)  # in the CG's precision, like its products
-            dV, db, dF, n_cg = self._pcg((D_cg, cg_op, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm)
+            dV, db, dF, n_cg = self._pcg((D_cg, cg_op, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm, cg_op is op)
             cg_total += n_cg
             # backtracking on the exact (piecewise quadratic, convex) objective; f is affine in t
             # the CG summed Phi dV from its products (Phi linear) when they were op's own
@@ -713,14 +713,15 @@ class FastSVM:
         precond: tuple[np.ndarray, float],
         max_cg: int,
         stop: float,
-    ) -> tuple[np.ndarray, float, np.ndarray, int]:
+        sum_F: bool = True,
+    ) -> tuple[np.ndarray, float, np.ndarray | float, int]:
         """Jacobi-preconditioned CG for the Newton step ``[dV, db]`` from ``(I + Phi^T D Phi) d = -[gV, gb]``.
 
         ``precond = (M_V, M_b)`` the Hessian's diagonal; at most ``max_cg`` steps or until the
         residual norm falls to ``stop``. The vectors ``(r_1, ..., r_n)`` are kept in ``M_V``'s
         precision, that of the system's products. Returns ``dV`` (float64), ``db``, ``Phi dV``
-        (summed from the products' ``Phi p``, which saves the line search a product) and the
-        CG steps taken.
+        (summed from the products' ``Phi p``, which saves the line search a product; ``0.0``
+        unless ``sum_F``) and the CG steps taken.
         """
         M_V, M_b = precond
         inv_M = np.reciprocal(M_V)  # z = M^-1 r by products (a division costs more)
@@ -736,7 +737,8 @@ class FastSVM:
             alpha = rz / (float(np.vdot(pV, qV)) + pb * qb)
             dV += np.multiply(alpha, pV, out=tmp)  # d += alpha p
             db += alpha * pb
-            dF = dF + alpha * Fp  # Phi d
+            if sum_F:
+                dF = dF + alpha * Fp  # Phi d
             rV -= np.multiply(alpha, qV, out=tmp)  # r -= alpha q
             rb -= alpha * qb
             steps += 1
