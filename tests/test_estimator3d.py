@@ -247,3 +247,16 @@ def test_streamed_decision_values_equal_a_fresh_product(torus_samples):
     np.testing.assert_allclose(
         est._decision_on(op, est.V_, est.intercept_), op.forward(est.V_) + est.intercept_, rtol=0, atol=1e-10
     )
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_grid_proba_equals_platt_of_the_grid_decision(torus_samples, dim):
+    """``grid_proba`` folds eq. 12's ``A, B`` into the products: the posterior of
+    ``platt_proba(grid_decision)`` to rounding."""
+    from ergoprobe.estimate.platt import platt_proba
+
+    X, y = torus_samples
+    est = FastSVM(sigma=0.12, cell=0.04, bounds=BOX[:dim]).fit(X[:800, :dim], y[:800])
+    g = Grid(BOX[:dim], (13,) * dim)
+    ref = platt_proba(est.grid_decision(g), est.A_, est.B_)
+    np.testing.assert_allclose(est.grid_proba(g), ref, rtol=1e-12, atol=1e-15)

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.sparse import csr_matrix
+from scipy.special import expit
 
 from ergoprobe._threads import one_blas_thread
 from ergoprobe._types import Array, GridValues, Points
@@ -601,7 +602,7 @@ class FastSVM:
                 self._sampled_cg = op.astype(np.dtype(self.precision), results=np.dtype(self.precision))
             else:
                 self._sampled_cg = cg.extended(cells, share=op)
-        return op, *self._weights(store.count[0, cells], store.count[1, cells])
+        return op, *self._weights(np.take(store.count[0], cells), np.take(store.count[1], cells))
 
     def _newton(
         self,
@@ -828,21 +829,31 @@ class FastSVM:
         """``phi_hat`` at the cell centres of a tensor grid by separable products, ``grid.shape``."""
         if not self.fitted_:
             return np.full(grid.shape, -1.0)
-        with one_blas_thread():  # small products, as in partial_fit
-            ext = self._extension(grid)
-            if self.V_.ndim == 3:  # contiguous matrix products: the sums of mode_products, without its copies
-                T = _lead_products(self.V_, ext[:2])
-                phi = (T.reshape(-1, T.shape[-1]) @ ext[2].T).reshape(grid.shape)
-            else:
-                phi = mode_products(self.V_, ext)
+        phi = self._grid_products(grid, self.V_)
         phi += self.intercept_
         return phi
 
+    def _grid_products(self, grid: Grid, V: np.ndarray) -> GridValues:
+        """``V x_i E_i`` with the extension maps ``E_i`` of ``grid`` (:meth:`_extension`), ``grid.shape``."""
+        with one_blas_thread():  # small products, as in partial_fit
+            ext = self._extension(grid)
+            if V.ndim == 3:  # contiguous matrix products: the sums of mode_products, without its copies
+                T = _lead_products(V, ext[:2])
+                return (T.reshape(-1, T.shape[-1]) @ ext[2].T).reshape(grid.shape)
+            return mode_products(V, ext)
+
     def grid_proba(self, grid: Grid) -> GridValues:
-        """``P(y=1|x)`` at the cell centres of ``grid``, ``grid.shape``."""
+        """``P(y=1|x)`` at the cell centres of ``grid``, ``grid.shape``.
+
+        Eq. 12 folded into the products: ``-(A phi_hat + B) = (-A V) x_i E_i - (A b + B)``,
+        then the logistic function in place (no grid-sized temporaries; equal to
+        ``platt_proba(grid_decision(grid), A, B)`` to rounding).
+        """
         if not self.fitted_:
             return np.full(grid.shape, getattr(self, "rate_", 0.5))
-        return platt_proba(self.grid_decision(grid), self.A_, self.B_)
+        z = self._grid_products(grid, -self.A_ * self.V_)
+        z -= self.A_ * self.intercept_ + self.B_
+        return expit(z, out=z)  # 1 / (1 + exp(A phi_hat + B))
 
     def target(self, grid: Grid, proba: GridValues | None = None) -> GridValues:
         """The posterior ``P(y=1|x)`` on the grid (paper section IV-B)."""
