@@ -703,8 +703,11 @@ class FastSVM:
         and ``Phi V`` on the way."""
         D, op, eps = system
         F = op.forward(V)
-        r = D * (F + b)
-        return V + op.adjoint(r), eps * b + float(r.sum()), F
+        r = F + b
+        r *= D
+        q = op.adjoint(r)  # a fresh array: V added in place
+        q += V
+        return q, eps * b + float(r.sum()), F
 
     @staticmethod
     def _pcg(
