@@ -90,10 +90,10 @@ class EstimatorConfig:
         posterior of the 40 s torus by at most 5e-5.
     precision_3d
         In 3D, the precision of the conjugate-gradient steps' products on the sampled cells
-        (:class:`SampledOperator`): ``float32`` makes them about 1.7 times cheaper and rounds
-        them to about ``1e-7`` of their size; they only steer the Newton direction, while the
-        decision values, the gradient, the objective, the iterate and the Platt fit stay
-        float64. It moved the 40 s torus run's streamed posterior by 3e-6 on average and gave
+        (:class:`SampledOperator`) and of their vectors: ``float32`` makes them about 1.7 times
+        cheaper and rounds them to about ``1e-7`` of their size; they only steer the Newton
+        direction, while the decision values, the gradient, the objective, the iterate and the
+        Platt fit stay float64. It moved the 40 s torus run's streamed posterior by 3e-6 on average and gave
         a median volume IoU of 0.876 over 10 random starts against 0.847 for ``float64``
         (docs/3d.md). 2D and the whole-grid path always use float64.
     """
@@ -409,8 +409,8 @@ class FastSVM:
         ``sampled_share`` of the grid.
     precision
         ``"float64"`` or ``"float32"``: the precision of the conjugate-gradient steps'
-        products on the sampled cells (:class:`SampledOperator`); everything else, and the
-        whole-grid path, is float64.
+        products and vectors on the sampled cells (:class:`SampledOperator`); everything
+        else, and the whole-grid path, is float64.
 
     Attributes
     ----------
