@@ -224,6 +224,13 @@ def test_extended_operator_equals_one_built_anew(shape):
         single = ext.astype(np.float32)
         np.testing.assert_allclose(single.adjoint(r), ext.adjoint(r), atol=1e-5 * np.abs(ext.adjoint(r)).max())
         np.testing.assert_array_equal(ext.adjoint(r), ref.adjoint(r))
+        # the float32 operator extended beside the float64 one: the same as the cast of the latter
+        side = op.astype(np.float32, results=np.float32).extended(new, share=ext)
+        cast = ext.astype(np.float32, results=np.float32)
+        assert side.S is ext.S and side.lead == cast.lead and side.forward(V).dtype == np.float32
+        for name in ("cells", "line", "last", "last2", "last_map"):
+            np.testing.assert_array_equal(getattr(side, name), getattr(cast, name))
+        np.testing.assert_array_equal(side.adjoint(r), cast.adjoint(r))
         few = new[rng.choice(len(new), size=5, replace=False)]
         np.testing.assert_allclose(
             ext.at_cells(V, few), GridOperator(P).forward(V).ravel()[few], rtol=1e-12, atol=1e-12

@@ -284,20 +284,17 @@ class SampledOperator:
         self._ones = np.ones(P[-1].shape[1])
         self._cells(cells, idx)
 
-    def _cells(self, cells: np.ndarray, idx: tuple[np.ndarray, ...], share: SampledOperator | None = None) -> None:
+    def _cells(self, cells: np.ndarray, idx: tuple[np.ndarray, ...]) -> None:
         """Set the per-cell part from the cells ``(m,)`` and their grid indices: each cell's grid
-        line among the held rows, the line-by-cell matrix (``share``'s, if given) and the
-        last axis's map at the cells ``(m, r_n)``."""
-        self.cells = cells
-        if share is not None:
-            self.line, self.S = share.line, share.S
-        else:  # the cells are sorted, so their lines are too
-            self.line = np.ravel_multi_index([loc[i] for loc, i in zip(self.local, idx[:-1], strict=True)], self.lead)
-            m, n_lines = len(cells), int(np.prod(self.lead))
-            indptr = np.zeros(n_lines + 1, dtype=np.int64)
-            np.cumsum(np.bincount(self.line, minlength=n_lines), out=indptr[1:])
-            # one matrix for every precision: each product sets its data (the cell values) first
-            self.S = csr_matrix((np.ones(m), np.arange(m), indptr), shape=(n_lines, m))
+        line among the held rows, the line-by-cell matrix and the last axis's map at the
+        cells ``(m, r_n)``."""
+        self.cells = cells  # sorted, so their lines are too
+        self.line = np.ravel_multi_index([loc[i] for loc, i in zip(self.local, idx[:-1], strict=True)], self.lead)
+        m, n_lines = len(cells), int(np.prod(self.lead))
+        indptr = np.zeros(n_lines + 1, dtype=np.int64)
+        np.cumsum(np.bincount(self.line, minlength=n_lines), out=indptr[1:])
+        # one matrix for every precision: each product sets its data (the cell values) first
+        self.S = csr_matrix((np.ones(m), np.arange(m), indptr), shape=(n_lines, m))
         self.last = np.take(self.last_map, idx[-1], axis=0)  # (m, r_n)
         self.last2 = self.last * self.last
 
@@ -309,13 +306,18 @@ class SampledOperator:
         ``SampledOperator(P, cells).astype(...)`` either way. ``share``: the same operator on
         ``cells`` in another precision, extended first; its lines and line matrix are reused.
         """
-        if share is not None and share.rows is not self.rows:  # share holds other rows
-            return share.astype(self.dtype, self.result_dtype)
+        if share is not None:
+            if share.rows is not self.rows:  # share holds other rows
+                return share.astype(self.dtype, self.result_dtype)
+            out = copy.copy(self)  # the per-cell part: share's, cast
+            out.cells, out.line, out.S = share.cells, share.line, share.S
+            out.last, out.last2 = share.last.astype(self.dtype), share.last2.astype(self.dtype)
+            return out
         idx = np.unravel_index(cells, self.shape)
-        if share is None and not all(h[i].all() for h, i in zip(self.held, idx[:-1], strict=False)):
+        if not all(h[i].all() for h, i in zip(self.held, idx[:-1], strict=False)):
             return SampledOperator(self.maps, cells).astype(self.dtype, self.result_dtype)
         out = copy.copy(self)
-        out._cells(cells, idx, share)
+        out._cells(cells, idx)
         return out
 
     def astype(self, dtype: type, results: type = np.float64) -> SampledOperator:
@@ -362,11 +364,12 @@ class SampledOperator:
     def at_cells(self, V: np.ndarray, cells: np.ndarray) -> np.ndarray:
         """``(k,)`` ``Phi V`` at a few flat cells ``(k,)`` of the grid, by their own contractions
         (``k r^n`` work: for the cells new since the last fit), float64."""
+        k = len(cells)
         Q = [np.take(p, i, axis=0) for p, i in zip(self.maps, np.unravel_index(cells, self.shape), strict=True)]
         T = Q[0] @ V.reshape(V.shape[0], -1)  # (k, r_2 ... r_n)
         for q in Q[1:]:
-            T = np.einsum("ka,kab->kb", q, T.reshape(len(cells), q.shape[1], -1))  # contract the next axis
-        return T.reshape(len(cells))
+            T = np.matmul(q[:, None, :], T.reshape(k, q.shape[1], -1))  # (k, 1, r_(i+1) ...): the next axis
+        return T.reshape(k)
 
 
 class FastSVM:
