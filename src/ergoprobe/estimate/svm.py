@@ -93,9 +93,9 @@ class EstimatorConfig:
         (:class:`SampledOperator`) and of their vectors: ``float32`` makes them about 1.7 times
         cheaper and rounds them to about ``1e-7`` of their size; they only steer the Newton
         direction, while the decision values, the gradient, the objective, the iterate and the
-        Platt fit stay float64. It moved the 40 s torus run's streamed posterior by 3e-6 on average and gave
-        a median volume IoU of 0.876 over 10 random starts against 0.847 for ``float64``
-        (docs/3d.md). 2D and the whole-grid path always use float64.
+        Platt fit stay float64. It moved the 40 s torus run's streamed posterior by 3e-6 on
+        average and gave a median volume IoU of 0.876 over 10 random starts against 0.847 for
+        ``float64`` (docs/3d.md). 2D and the whole-grid path always use float64.
     """
 
     sigma: float = field(default=0.07, metadata=rule(ge=1e-6))
@@ -601,7 +601,7 @@ class FastSVM:
             cg = self._sampled_cg
             if self.precision == "float64":
                 self._sampled_cg = op
-            elif cg is None or cg is self._sampled:  # the CG's vectors in its products' precision
+            elif cg is None:  # the CG's vectors in its products' precision
                 self._sampled_cg = op.astype(np.dtype(self.precision), results=np.dtype(self.precision))
             else:
                 self._sampled_cg = cg.extended(cells, share=op)
