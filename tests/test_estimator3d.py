@@ -258,12 +258,11 @@ def test_streamed_decision_values_equal_a_fresh_product(torus_samples):
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_grid_proba_equals_platt_of_the_grid_decision(torus_samples, dim):
-    """``grid_proba`` folds eq. 12's ``A, B`` into the products: the posterior of
-    ``platt_proba(grid_decision)`` to rounding."""
+    """``grid_proba`` applies eq. 12 in place: the bits of ``platt_proba(grid_decision)``."""
     from ergoprobe.estimate.platt import platt_proba
 
     X, y = torus_samples
     est = FastSVM(sigma=0.12, cell=0.04, bounds=BOX[:dim]).fit(X[:800, :dim], y[:800])
     g = Grid(BOX[:dim], (13,) * dim)
     ref = platt_proba(est.grid_decision(g), est.A_, est.B_)
-    np.testing.assert_allclose(est.grid_proba(g), ref, rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(est.grid_proba(g), ref)

@@ -100,29 +100,6 @@ def test_platt_fit_equals_the_reference_steps(init):
     assert platt_fit(f, y, w, init=init) == pytest.approx(_platt_reference(f, y, w, init), rel=1e-9, abs=1e-12)
 
 
-def test_platt_fit_at_the_optimum_to_rounding_takes_the_newton_step():
-    """A warm start within rounding of the optimum (the streamed 3D update's usual case): the
-    reference's line search cannot show a decrease, halves its step 34 times and stays near
-    the start; the fit takes the Newton step instead and lands at the cold-start optimum
-    (2e-9), with a gradient no larger than the reference's."""
-    rng = np.random.default_rng(6)
-    f = rng.uniform(-3, 3, 60)
-    y = (rng.random(60) < 1.0 / (1.0 + np.exp(-4.0 * f + 0.7))).astype(np.int8)
-    w = rng.integers(1, 4, 60).astype(float)
-    A, B = _platt_reference(f, y, w, None)
-    init = (A * (1 + 3e-9), B * (1 - 3e-9))
-    fast, ref = platt_fit(f, y, w, init=init), _platt_reference(f, y, w, init)
-    assert fast == pytest.approx((A, B), rel=2e-9) and ref == pytest.approx(init, rel=1e-9)
-
-    def gradient(A, B):
-        pos = y == 1
-        t = np.where(pos, (w[pos].sum() + 1.0) / (w[pos].sum() + 2.0), 1.0 / (w[~pos].sum() + 2.0))
-        d1 = w * (t - platt_proba(f, A, B))
-        return max(abs(float(f @ d1)), abs(float(d1.sum())))
-
-    assert gradient(*fast) <= gradient(*ref) + 1e-12
-
-
 def test_platt_proba_equals_the_two_branch_formula():
     f = np.concatenate([np.linspace(-800, 800, 2001), [0.0, 1e-300, -1e-300]])
     for A, B in ((-5.1, -0.9), (2.0, 0.3)):

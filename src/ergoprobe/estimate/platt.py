@@ -78,12 +78,6 @@ def platt_fit(
         dA = -(h22 * g1 - h21 * g2) / det
         dB = -(-h21 * g1 + h11 * g2) / det
         gd = g1 * dA + g2 * dB
-        if 0.0 < -gd <= 1e-12 * max(1.0, abs(fval)):
-            # a descent direction whose model decrease is within the objective's rounding, where
-            # the line search below could only halve the step 34 times and stop: the Newton step
-            # is the last
-            A, B = A + dA, B + dB
-            break
         step = 1.0
         while step >= 1e-10:
             nA, nB = A + step * dA, B + step * dB

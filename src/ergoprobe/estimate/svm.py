@@ -731,10 +731,12 @@ class FastSVM:
         unless ``sum_F``) and the CG steps taken.
         """
         M_V, M_b = precond
-        inv_M = np.reciprocal(M_V)  # z = M^-1 r by products (a division costs more)
+        # z = M^-1 r: in float32 by products with the reciprocal (a division costs more), in
+        # float64 by division, the float64 path's bits as before
+        inv_M = np.reciprocal(M_V) if M_V.dtype == np.float32 else None
         rV, rb = -gV.astype(M_V.dtype, copy=False), -gb
         dV, db, dF = np.zeros_like(rV), 0.0, 0.0
-        zV, zb = rV * inv_M, rb / M_b
+        zV, zb = rV * inv_M if inv_M is not None else rV / M_V, rb / M_b
         pV, pb = zV.copy(), zb
         tmp = np.empty_like(rV)  # the vector updates run in place, in the same operations
         rz = float(np.vdot(rV, zV)) + rb * zb
@@ -751,7 +753,8 @@ class FastSVM:
             steps += 1
             if np.sqrt(float(np.vdot(rV, rV)) + rb * rb) <= stop:
                 break
-            zV, zb = np.multiply(rV, inv_M, out=zV), rb / M_b
+            zV = np.multiply(rV, inv_M, out=zV) if inv_M is not None else np.divide(rV, M_V, out=zV)
+            zb = rb / M_b
             rz_new = float(np.vdot(rV, zV)) + rb * zb
             pV *= rz_new / rz  # p = z + beta p
             pV += zV
@@ -851,14 +854,16 @@ class FastSVM:
     def grid_proba(self, grid: Grid) -> GridValues:
         """``P(y=1|x)`` at the cell centres of ``grid``, ``grid.shape``.
 
-        Eq. 12 folded into the products: ``-(A phi_hat + B) = (-A V) x_i E_i - (A b + B)``,
-        then the logistic function in place (no grid-sized temporaries; equal to
-        ``platt_proba(grid_decision(grid), A, B)`` to rounding).
+        Eq. 12 in place on :meth:`grid_decision`'s fresh array, without grid-sized
+        temporaries: the same operations as ``platt_proba(grid_decision(grid), A, B)``, the
+        same bits.
         """
         if not self.fitted_:
             return np.full(grid.shape, getattr(self, "rate_", 0.5))
-        z = self._grid_products(grid, -self.A_ * self.V_)
-        z -= self.A_ * self.intercept_ + self.B_
+        z = self.grid_decision(grid)
+        z *= self.A_
+        z += self.B_
+        np.negative(z, out=z)
         return expit(z, out=z)  # 1 / (1 + exp(A phi_hat + B))
 
     def target(self, grid: Grid, proba: GridValues | None = None) -> GridValues:
