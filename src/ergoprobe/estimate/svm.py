@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.sparse import csr_matrix
+from scipy.special import expit
 
 from ergoprobe._threads import one_blas_thread
 from ergoprobe._types import Array, GridValues, Points
@@ -89,12 +90,12 @@ class EstimatorConfig:
         posterior of the 40 s torus by at most 5e-5.
     precision_3d
         In 3D, the precision of the conjugate-gradient steps' products on the sampled cells
-        (:class:`SampledOperator`): ``float32`` makes them about 1.7 times cheaper and rounds
-        them to about ``1e-7`` of their size; they only steer the Newton direction, while the
-        decision values, the gradient, the objective, the iterate and the Platt fit stay
-        float64. It moved the 40 s torus run's streamed posterior by 3e-6 on average and gave
-        a median volume IoU of 0.876 over 10 random starts against 0.847 for ``float64``
-        (docs/3d.md). 2D and the whole-grid path always use float64.
+        (:class:`SampledOperator`) and of their vectors: ``float32`` makes them about 1.7 times
+        cheaper and rounds them to about ``1e-7`` of their size; they only steer the Newton
+        direction, while the decision values, the gradient, the objective, the iterate and the
+        Platt fit stay float64. It moved the 40 s torus run's streamed posterior by 3e-6 on
+        average and gave a median volume IoU of 0.876 over 10 random starts against 0.847 for
+        ``float64`` (docs/3d.md). 2D and the whole-grid path always use float64.
     """
 
     sigma: float = field(default=0.07, metadata=rule(ge=1e-6))
@@ -261,40 +262,74 @@ class SampledOperator:
         ``(m,)`` sorted flat indices of the sampled cells in the grid of shape ``(N_1, ..., N_n)``.
 
     :meth:`astype` gives the same operator in another precision (its inputs cast, its
-    results float64).
+    results float64 or, for the conjugate-gradient steps, in that precision too);
+    :meth:`extended` the operator on more cells, reusing what it can.
     """
 
     def __init__(self, P: list[Array], cells: np.ndarray):
-        shape = tuple(p.shape[0] for p in P)
-        idx = np.unravel_index(cells, shape)
-        self.cells, self.dtype = cells, np.dtype(np.float64)
+        self.maps = P  # the whole per-axis maps, for extended()
+        self.shape = tuple(p.shape[0] for p in P)
+        idx = np.unravel_index(cells, self.shape)
+        self.dtype = self.result_dtype = np.dtype(np.float64)
         # the rows of each leading axis that hold a sampled cell (the others are skipped) and
-        # each cell's place among them
-        held = [np.bincount(i, minlength=n) > 0 for i, n in zip(idx[:-1], shape, strict=False)]
-        self.rows = [np.flatnonzero(h) for h in held]
-        local = [(np.cumsum(h) - 1)[i] for h, i in zip(held, idx[:-1], strict=True)]
+        # each grid row's place among them
+        self.held = [np.bincount(i, minlength=n) > 0 for i, n in zip(idx[:-1], self.shape, strict=False)]
+        self.rows = [np.flatnonzero(h) for h in self.held]
+        self.local = [np.cumsum(h) - 1 for h in self.held]
         self.lead = tuple(len(rows) for rows in self.rows)
-        self.P = [np.ascontiguousarray(p[rows], dtype=self.dtype) for p, rows in zip(P, self.rows, strict=False)]
+        self.P = [np.ascontiguousarray(p[rows]) for p, rows in zip(P, self.rows, strict=False)]
         self.Pt = [p.T.copy() for p in self.P]
         self.Pt2 = [(p * p).T.copy() for p in self.P]
-        # (m,) the cell's grid line; the cells are sorted, so the lines are too
-        self.line = np.ravel_multi_index(local, self.lead)
+        self.last_map = P[-1]  # (N_n, r_n)
+        self._ones = np.ones(P[-1].shape[1])
+        self._cells(cells, idx)
+
+    def _cells(self, cells: np.ndarray, idx: tuple[np.ndarray, ...]) -> None:
+        """Set the per-cell part from the cells ``(m,)`` and their grid indices: each cell's grid
+        line among the held rows, the line-by-cell matrix and the last axis's map at the
+        cells ``(m, r_n)``."""
+        self.cells = cells  # sorted, so their lines are too
+        self.line = np.ravel_multi_index([loc[i] for loc, i in zip(self.local, idx[:-1], strict=True)], self.lead)
         m, n_lines = len(cells), int(np.prod(self.lead))
         indptr = np.zeros(n_lines + 1, dtype=np.int64)
         np.cumsum(np.bincount(self.line, minlength=n_lines), out=indptr[1:])
-        self.S = csr_matrix((np.ones(m, dtype=self.dtype), np.arange(m), indptr), shape=(n_lines, m))
-        self.last = np.ascontiguousarray(P[-1][idx[-1]], dtype=self.dtype)  # (m, r_n)
+        # one matrix for every precision: each product sets its data (the cell values) first
+        self.S = csr_matrix((np.ones(m), np.arange(m), indptr), shape=(n_lines, m))
+        self.last = np.take(self.last_map, idx[-1], axis=0)  # (m, r_n)
         self.last2 = self.last * self.last
 
-    def astype(self, dtype: type) -> SampledOperator:
-        """This operator with its products in ``dtype`` (``numpy.float32`` halves their
-        cost and rounds them to about ``1e-7`` of their size); it shares the index structure."""
+    def extended(self, cells: np.ndarray, share: SampledOperator | None = None) -> SampledOperator:
+        """This operator on ``cells`` ``(m',)``, sorted, a superset of :attr:`cells`; its precision.
+
+        When the new cells lie in rows already held, the row maps are kept and only the
+        per-cell part is rebuilt; otherwise all of it. Equal to
+        ``SampledOperator(P, cells).astype(...)`` either way. ``share``: the same operator on
+        ``cells`` in another precision, extended first; its lines and line matrix are reused.
+        """
+        if share is not None:
+            if share.rows is not self.rows:  # share holds other rows
+                return share.astype(self.dtype, self.result_dtype)
+            out = copy.copy(self)  # the per-cell part: share's, cast
+            out.cells, out.line, out.S = share.cells, share.line, share.S
+            out.last, out.last2 = share.last.astype(self.dtype), share.last2.astype(self.dtype)
+            return out
+        idx = np.unravel_index(cells, self.shape)
+        if not all(h[i].all() for h, i in zip(self.held, idx[:-1], strict=False)):
+            return SampledOperator(self.maps, cells).astype(self.dtype, self.result_dtype)
         out = copy.copy(self)
-        out.dtype = np.dtype(dtype)
+        out._cells(cells, idx)
+        return out
+
+    def astype(self, dtype: type, results: type = np.float64) -> SampledOperator:
+        """This operator with its products in ``dtype`` (``numpy.float32`` halves their
+        cost and rounds them to about ``1e-7`` of their size) and its results in ``results``;
+        it shares the index structure."""
+        out = copy.copy(self)
+        out.dtype, out.result_dtype = np.dtype(dtype), np.dtype(results)
         for name in ("P", "Pt", "Pt2"):
             setattr(out, name, [m.astype(out.dtype) for m in getattr(self, name)])
-        out.last, out.last2 = self.last.astype(out.dtype), self.last2.astype(out.dtype)
-        out.S = self.S.astype(out.dtype)  # its own data array: _back writes into it
+        for name in ("last_map", "last", "last2", "_ones"):
+            setattr(out, name, getattr(self, name).astype(out.dtype))
         return out
 
     def _lead(self, V: np.ndarray) -> np.ndarray:
@@ -307,22 +342,34 @@ class SampledOperator:
 
     def forward(self, V: np.ndarray) -> np.ndarray:
         T = self._lead(V).reshape(-1, V.shape[-1])
-        return np.einsum("cz,cz->c", T[self.line], self.last).astype(np.float64, copy=False)
+        rows = np.take(T, self.line, axis=0)  # (m, r_n): each cell's line (take: faster than indexing)
+        rows *= self.last
+        return (rows @ self._ones).astype(self.result_dtype, copy=False)  # the row sums: one matrix-vector product
 
     def _back(self, r: np.ndarray, last: np.ndarray, Pt: list[Array]) -> np.ndarray:
         self.S.data = np.asarray(r, dtype=self.dtype)  # the cells are sorted by line, so CSR order is cell order
         U = self.S @ last  # (lines, r_n): each line's cells summed
         if len(Pt) == 1:
-            return (Pt[0] @ U).astype(np.float64, copy=False)
+            return (Pt[0] @ U).astype(self.result_dtype, copy=False)
         N1, N2, rn = *self.lead, last.shape[1]
         W = (Pt[0] @ U.reshape(N1, N2 * rn)).reshape(-1, N2, rn)  # (r_1, N_2, r_n)
-        return np.matmul(Pt[1], W).astype(np.float64, copy=False)
+        return np.matmul(Pt[1], W).astype(self.result_dtype, copy=False)
 
     def adjoint(self, r: np.ndarray) -> np.ndarray:
         return self._back(r, self.last, self.Pt)
 
     def diagonal(self, D: np.ndarray) -> np.ndarray:
         return self._back(D, self.last2, self.Pt2)
+
+    def at_cells(self, V: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """``(k,)`` ``Phi V`` at a few flat cells ``(k,)`` of the grid, by their own contractions
+        (``k r^n`` work: for the cells new since the last fit), float64."""
+        k = len(cells)
+        Q = [np.take(p, i, axis=0) for p, i in zip(self.maps, np.unravel_index(cells, self.shape), strict=True)]
+        T = Q[0] @ V.reshape(V.shape[0], -1)  # (k, r_2 ... r_n)
+        for q in Q[1:]:
+            T = np.matmul(q[:, None, :], T.reshape(k, q.shape[1], -1))  # (k, 1, r_(i+1) ...): the next axis
+        return T.reshape(k)
 
 
 class FastSVM:
@@ -365,8 +412,8 @@ class FastSVM:
         ``sampled_share`` of the grid.
     precision
         ``"float64"`` or ``"float32"``: the precision of the conjugate-gradient steps'
-        products on the sampled cells (:class:`SampledOperator`); everything else, and the
-        whole-grid path, is float64.
+        products and vectors on the sampled cells (:class:`SampledOperator`); everything
+        else, and the whole-grid path, is float64.
 
     Attributes
     ----------
@@ -466,6 +513,7 @@ class FastSVM:
             self.intercept_ = -1.0
             self._ext = {}
             self._sampled = self._sampled_cg = None
+            self._f_cells: np.ndarray | None = None  # the cells of f_train_ on the sampled path
         return self.store_
 
     def fit(self, X: Points, y: Array) -> FastSVM:
@@ -549,9 +597,15 @@ class FastSVM:
             return GridOperator(self.P_), *self._weights(*store.images())
         op = self._sampled
         if op is None or not np.array_equal(op.cells, cells):  # new cells: a new structure
-            op = self._sampled = SampledOperator(self.P_, cells)
-            self._sampled_cg = op if self.precision == "float64" else op.astype(np.dtype(self.precision))
-        return op, *self._weights(store.count[0, cells], store.count[1, cells])
+            op = self._sampled = SampledOperator(self.P_, cells) if op is None else op.extended(cells)
+            cg = self._sampled_cg
+            if self.precision == "float64":
+                self._sampled_cg = op
+            elif cg is None:  # the CG's vectors in its products' precision
+                self._sampled_cg = op.astype(np.dtype(self.precision), results=np.dtype(self.precision))
+            else:
+                self._sampled_cg = cg.extended(cells, share=op)
+        return op, *self._weights(np.take(store.count[0], cells), np.take(store.count[1], cells))
 
     def _newton(
         self,
@@ -576,7 +630,7 @@ class FastSVM:
         cg_op = op if cg_op is None else cg_op
         eps = 1e-6  # keeps the intercept's direction positive definite
         V, b = self.V_, self.intercept_
-        f = op.forward(V) + b
+        f = self._decision_on(op, V, b)
         obj = self._objective(V, b, f, c0, c1, eps)
         cg_total = 0
         g_first = None
@@ -596,7 +650,8 @@ class FastSVM:
             g_first = gnorm if g_first is None else g_first
             if gnorm <= 1e-7 * g_first or gnorm <= 1e-12:
                 break
-            dV, db, dF, n_cg = self._pcg((D, cg_op, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm)
+            D_cg = D.astype(M_V.dtype, copy=False)  # in the CG's precision, like its products
+            dV, db, dF, n_cg = self._pcg((D_cg, cg_op, eps), gV, gb, (M_V, M_b), max_cg, tol * gnorm, cg_op is op)
             cg_total += n_cg
             # backtracking on the exact (piecewise quadratic, convex) objective; f is affine in t
             # the CG summed Phi dV from its products (Phi linear) when they were op's own
@@ -607,7 +662,31 @@ class FastSVM:
             V, b, f, obj = V + t * dV, b + t * db, f + t * df, new
         self.f_train_ = f
         self.V_, self.intercept_ = V, float(b)
+        self._f_cells = op.cells if isinstance(op, SampledOperator) else None
         return step, cg_total
+
+    def _decision_on(self, op: GridOperator | SampledOperator, V: np.ndarray, b: float) -> np.ndarray:
+        """``f = V x_i P_i + b`` on the operator's cells.
+
+        On the sampled cells, the last fit's ``f_train_`` (at this very ``V, b``) on the cells
+        it had, and the cells new since then by their own contractions
+        (:meth:`SampledOperator.at_cells`): a whole product saved per update. Equal to
+        ``op.forward(V) + b`` to rounding (``f_train_`` was summed along the line searches).
+        """
+        old = getattr(self, "_f_cells", None)
+        if not isinstance(op, SampledOperator) or old is None:
+            return op.forward(V) + b
+        cells = op.cells
+        at = np.searchsorted(cells, old)  # the store only gains cells: old is a subset of cells
+        if len(old) > len(cells) or not np.array_equal(np.take(cells, at, mode="clip"), old):
+            return op.forward(V) + b
+        f = np.empty(len(cells))
+        f[at] = self.f_train_
+        fresh = np.ones(len(cells), dtype=bool)
+        fresh[at] = False
+        if fresh.any():
+            f[fresh] = op.at_cells(V, cells[fresh]) + b
+        return f
 
     @staticmethod
     def _objective(V: np.ndarray, b: float, f: GridValues, c0: GridValues, c1: GridValues, eps: float) -> float:
@@ -627,8 +706,11 @@ class FastSVM:
         and ``Phi V`` on the way."""
         D, op, eps = system
         F = op.forward(V)
-        r = D * (F + b)
-        return V + op.adjoint(r), eps * b + float(r.sum()), F
+        r = F + b
+        r *= D
+        q = op.adjoint(r)  # a fresh array: V added in place
+        q += V
+        return q, eps * b + float(r.sum()), F
 
     @staticmethod
     def _pcg(
@@ -638,19 +720,25 @@ class FastSVM:
         precond: tuple[np.ndarray, float],
         max_cg: int,
         stop: float,
-    ) -> tuple[np.ndarray, float, np.ndarray, int]:
+        sum_F: bool = True,
+    ) -> tuple[np.ndarray, float, np.ndarray | float, int]:
         """Jacobi-preconditioned CG for the Newton step ``[dV, db]`` from ``(I + Phi^T D Phi) d = -[gV, gb]``.
 
         ``precond = (M_V, M_b)`` the Hessian's diagonal; at most ``max_cg`` steps or until the
-        residual norm falls to ``stop``. Returns ``dV, db``, ``Phi dV`` (summed from the
-        products' ``Phi p``, which saves the line search a product) and the CG steps taken.
+        residual norm falls to ``stop``. The vectors ``(r_1, ..., r_n)`` are kept in ``M_V``'s
+        precision, that of the system's products. Returns ``dV`` (float64), ``db``, ``Phi dV``
+        (summed from the products' ``Phi p``, which saves the line search a product; ``0.0``
+        unless ``sum_F``) and the CG steps taken.
         """
         M_V, M_b = precond
-        dV, db, dF = np.zeros_like(gV), 0.0, 0.0
-        rV, rb = -gV, -gb
-        zV, zb = rV / M_V, rb / M_b
+        # z = M^-1 r: in float32 by products with the reciprocal (a division costs more), in
+        # float64 by division, the float64 path's bits as before
+        inv_M = np.reciprocal(M_V) if M_V.dtype == np.float32 else None
+        rV, rb = -gV.astype(M_V.dtype, copy=False), -gb
+        dV, db, dF = np.zeros_like(rV), 0.0, 0.0
+        zV, zb = rV * inv_M if inv_M is not None else rV / M_V, rb / M_b
         pV, pb = zV.copy(), zb
-        tmp = np.empty_like(gV)  # the vector updates run in place, in the same operations
+        tmp = np.empty_like(rV)  # the vector updates run in place, in the same operations
         rz = float(np.vdot(rV, zV)) + rb * zb
         steps = 0
         for _ in range(max_cg):
@@ -658,19 +746,21 @@ class FastSVM:
             alpha = rz / (float(np.vdot(pV, qV)) + pb * qb)
             dV += np.multiply(alpha, pV, out=tmp)  # d += alpha p
             db += alpha * pb
-            dF = dF + alpha * Fp  # Phi d
+            if sum_F:
+                dF = dF + alpha * Fp  # Phi d
             rV -= np.multiply(alpha, qV, out=tmp)  # r -= alpha q
             rb -= alpha * qb
             steps += 1
             if np.sqrt(float(np.vdot(rV, rV)) + rb * rb) <= stop:
                 break
-            zV, zb = np.divide(rV, M_V, out=zV), rb / M_b
+            zV = np.multiply(rV, inv_M, out=zV) if inv_M is not None else np.divide(rV, M_V, out=zV)
+            zb = rb / M_b
             rz_new = float(np.vdot(rV, zV)) + rb * zb
             pV *= rz_new / rz  # p = z + beta p
             pV += zV
             pb = zb + (rz_new / rz) * pb
             rz = rz_new
-        return dV, db, dF, steps
+        return dV.astype(np.float64, copy=False), db, dF, steps
 
     @staticmethod
     def _backtrack(
@@ -748,21 +838,33 @@ class FastSVM:
         """``phi_hat`` at the cell centres of a tensor grid by separable products, ``grid.shape``."""
         if not self.fitted_:
             return np.full(grid.shape, -1.0)
-        with one_blas_thread():  # small products, as in partial_fit
-            ext = self._extension(grid)
-            if self.V_.ndim == 3:  # contiguous matrix products: the sums of mode_products, without its copies
-                T = _lead_products(self.V_, ext[:2])
-                phi = (T.reshape(-1, T.shape[-1]) @ ext[2].T).reshape(grid.shape)
-            else:
-                phi = mode_products(self.V_, ext)
+        phi = self._grid_products(grid, self.V_)
         phi += self.intercept_
         return phi
 
+    def _grid_products(self, grid: Grid, V: np.ndarray) -> GridValues:
+        """``V x_i E_i`` with the extension maps ``E_i`` of ``grid`` (:meth:`_extension`), ``grid.shape``."""
+        with one_blas_thread():  # small products, as in partial_fit
+            ext = self._extension(grid)
+            if V.ndim == 3:  # contiguous matrix products: the sums of mode_products, without its copies
+                T = _lead_products(V, ext[:2])
+                return (T.reshape(-1, T.shape[-1]) @ ext[2].T).reshape(grid.shape)
+            return mode_products(V, ext)
+
     def grid_proba(self, grid: Grid) -> GridValues:
-        """``P(y=1|x)`` at the cell centres of ``grid``, ``grid.shape``."""
+        """``P(y=1|x)`` at the cell centres of ``grid``, ``grid.shape``.
+
+        Eq. 12 in place on :meth:`grid_decision`'s fresh array, without grid-sized
+        temporaries: the same operations as ``platt_proba(grid_decision(grid), A, B)``, the
+        same bits.
+        """
         if not self.fitted_:
             return np.full(grid.shape, getattr(self, "rate_", 0.5))
-        return platt_proba(self.grid_decision(grid), self.A_, self.B_)
+        z = self.grid_decision(grid)
+        z *= self.A_
+        z += self.B_
+        np.negative(z, out=z)
+        return expit(z, out=z)  # 1 / (1 + exp(A phi_hat + B))
 
     def target(self, grid: Grid, proba: GridValues | None = None) -> GridValues:
         """The posterior ``P(y=1|x)`` on the grid (paper section IV-B)."""
