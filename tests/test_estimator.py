@@ -341,5 +341,5 @@ def test_uniform_share_per_dimension(dim, uniform_3d, share):
     Phi = posterior_target(P, None, g, cfg)
     assert cfg.uniform_for(dim) == share
     np.testing.assert_allclose(Phi.min(), share / (g.size * g.cell_volume), rtol=1e-12)
-    with pytest.raises(ConfigError, match="target.uniform_3d"):
+    with pytest.raises(ConfigError, match=r"target\.uniform_3d"):
         TargetConfig(uniform_3d=1.0)
