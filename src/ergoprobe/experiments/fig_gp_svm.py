@@ -30,7 +30,7 @@ IOU_GAP_MAX = 0.1
 #: Why the similarity claim fails (measured on the full run; docs/experiments.md).
 GAP_WHY = (
     "loop differs: each shape is one run from the scene's own start, and the SVM loop's triangle run from its "
-    "start ends at IoU 0.80, below all of 10 random starts (0.810-0.987, median 0.954; "
+    "start is one of its worst (IoU 0.82 against 0.80-0.99 over 10 random starts, median 0.96; "
     "docs/estimation.md); the GP's run reaches 0.94. A one-run comparison, the paper's too (shown, not measured)"
 )
 
