@@ -5,6 +5,7 @@ not), their command lines, and starting ``python -m ergoprobe`` on this checkout
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -60,9 +61,18 @@ def wait_until(condition: Callable[[], bool], timeout: float, poll: float = 0.05
     return True
 
 
+def _ctrl_c_default() -> None:
+    """In the child before it starts: Ctrl-C with its default action. A suite started in the
+    background by a non-interactive shell (``nohup ... &``) inherits SIGINT ignored, and a
+    Python started with it ignored never raises KeyboardInterrupt, which the tests send."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def python(args: list[str], env: dict | None = None, **kw) -> subprocess.Popen:
     """``python ARGS`` on this checkout's sources, its output piped."""
     e = {**os.environ, "PYTHONPATH": SRC, **(env or {})}
+    if os.name == "posix":
+        kw.setdefault("preexec_fn", _ctrl_c_default)
     return subprocess.Popen([sys.executable, *args], env=e, stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kw)
 
 

@@ -395,7 +395,18 @@ def test_npz_is_streamed_and_is_what_numpy_writes():
         assert z.namelist() == [f"{k}.npy" for k in a]
 
 
-def test_call_beside_returns_raises_and_survives_an_interrupt():
+@pytest.fixture
+def ctrl_c_raises():
+    """Python's own SIGINT handler for the test: ``_thread.interrupt_main`` does nothing while
+    SIGINT is ignored, as in a suite started in the background (``nohup ... &``)."""
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_call_beside_returns_raises_and_survives_an_interrupt(ctrl_c_raises):
     """A call beside the main thread returns its value or raises its error there; Ctrl-C
     while it runs interrupts the wait at once, the call runs on (``calls_running``), and the
     next call gets its own result, not the interrupted one's."""
