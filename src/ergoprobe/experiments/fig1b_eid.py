@@ -217,6 +217,39 @@ def plan(config: ExperimentConfig) -> list[RunSpec]:
     return [figure_run(config, "square")]
 
 
+def _other_s(numbers: dict[str, Any]) -> str:
+    """The target's correlation with the EID at the other widths, in words."""
+    return ", ".join(f"s = {k}: {v:.2f}" for k, v in numbers["r_target_other_s"].items())
+
+
+def _claims(numbers: dict[str, Any]) -> list[Claim]:
+    """The resemblance and corner claims judged on ``numbers``."""
+    other = _other_s(numbers)
+    return [
+        Claim(
+            "The final posterior resembles the EID of the known square (Fig. 1B)",
+            "resembles (visual)",
+            f"Pearson r(EID, final target density) = {numbers['r_target']:.2f} at s = {S_DEFAULT:g} ({other}); "
+            f"r(EID, posterior) = {numbers['r_posterior']:.2f}",
+            numbers["r_target"],
+            ">=",
+            R_MIN,
+            f"r >= {R_MIN}",
+        ),
+        Claim(
+            "The posterior is high near the square's corners (Fig. 1)",
+            "high likelihood near the corners",
+            f"mean posterior just outside the corners / outside the edge midpoints = "
+            f"{numbers['corner_ratio_posterior']:.2f} (EID: {numbers['corner_ratio_eid']:.2f})",
+            numbers["corner_ratio_posterior"],
+            ">",
+            1.0,
+            "ratio > 1",
+            why=CORNER_WHY,
+        ),
+    ]
+
+
 def run(config: ExperimentConfig) -> dict[str, Any]:
     """Compare the square run's final posterior with the EID; draw ``fig1b_eid.png``."""
     from ergoprobe.plot.common import scene_of
@@ -248,30 +281,8 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         f"fig1b: Pearson r(EID, final target) = {numbers['r_target']:.3f}, "
         f"r(EID, final posterior) = {numbers['r_posterior']:.3f}"
     )
-    other = ", ".join(f"s = {k}: {v:.2f}" for k, v in numbers["r_target_other_s"].items())
-    claims = [
-        Claim(
-            "The final posterior resembles the EID of the known square (Fig. 1B)",
-            "resembles (visual)",
-            f"Pearson r(EID, final target density) = {numbers['r_target']:.2f} at s = {S_DEFAULT:g} ({other}); "
-            f"r(EID, posterior) = {numbers['r_posterior']:.2f}",
-            numbers["r_target"],
-            ">=",
-            R_MIN,
-            f"r >= {R_MIN}",
-        ),
-        Claim(
-            "The posterior is high near the square's corners (Fig. 1)",
-            "high likelihood near the corners",
-            f"mean posterior just outside the corners / outside the edge midpoints = "
-            f"{numbers['corner_ratio_posterior']:.2f} (EID: {numbers['corner_ratio_eid']:.2f})",
-            numbers["corner_ratio_posterior"],
-            ">",
-            1.0,
-            "ratio > 1",
-            why=CORNER_WHY,
-        ),
-    ]
+    other = _other_s(numbers)
+    claims = _claims(numbers)
     return {
         "title": TITLE,
         "numbers": numbers,
