@@ -91,6 +91,13 @@ def platt_fit(
     return float(A), float(B)
 
 
-def platt_proba(f: Array, A: float, B: float) -> Array:
-    """``P(y=1|x) = 1 / (1 + exp(A f + B))`` (eq. 12), evaluated stably."""
-    return expit(-(A * np.asarray(f, dtype=float) + B))  # one stable ufunc pass
+def platt_proba(f: Array, A: float, B: float, out: Array | None = None) -> Array:
+    """``P(y=1|x) = 1 / (1 + exp(A f + B))`` (eq. 12), evaluated stably, same shape as ``f``.
+
+    ``out``: a float64 array to write it to (``f`` itself for a grid's decision values that
+    are not needed afterwards: no grid-sized temporaries).
+    """
+    z = np.multiply(np.asarray(f, dtype=float), A, out=out)
+    z += B
+    np.negative(z, out=z)
+    return expit(z, out=z)  # one stable ufunc pass

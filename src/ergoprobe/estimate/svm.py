@@ -35,7 +35,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.special import expit
 
 from ergoprobe._threads import one_blas_thread
 from ergoprobe._types import Array, GridValues, Points
@@ -854,17 +853,12 @@ class FastSVM:
     def grid_proba(self, grid: Grid) -> GridValues:
         """``P(y=1|x)`` at the cell centres of ``grid``, ``grid.shape``.
 
-        Eq. 12 in place on :meth:`grid_decision`'s fresh array, without grid-sized
-        temporaries: the same operations as ``platt_proba(grid_decision(grid), A, B)``, the
-        same bits.
+        Eq. 12 in place on :meth:`grid_decision`'s fresh array, without grid-sized temporaries.
         """
         if not self.fitted_:
             return np.full(grid.shape, getattr(self, "rate_", 0.5))
         z = self.grid_decision(grid)
-        z *= self.A_
-        z += self.B_
-        np.negative(z, out=z)
-        return expit(z, out=z)  # 1 / (1 + exp(A phi_hat + B))
+        return platt_proba(z, self.A_, self.B_, out=z)
 
     def target(self, grid: Grid, proba: GridValues | None = None) -> GridValues:
         """The posterior ``P(y=1|x)`` on the grid (paper section IV-B)."""
