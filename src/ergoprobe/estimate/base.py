@@ -474,8 +474,6 @@ def _overlapping(mask: np.ndarray, solid: np.ndarray) -> np.ndarray:
     """The connected parts of ``mask`` that meet ``solid`` (both ``grid.shape`` bool): a step
     that moves a boundary creates no new objects (a line's far side can dip below zero in a
     cell or two away from the solid)."""
-    from scipy.ndimage import label
-
     parts, count = label(mask)
     if count <= 1:
         return mask
