@@ -39,9 +39,9 @@ from ergoprobe.metrics import area_error, iou
 from ergoprobe.sim import eval_grid_for, simulate_full
 
 #: The constants of :mod:`ergoprobe.explorer` a rule may set: they change only the reported estimate.
-CONSTANTS = ("FAR_SHIFT", "SURFACE_CLIP", "TANGENT_LEVEL", "TANGENT_PRIOR")
+CONSTANTS = ("FAR_SHIFT", "SURFACE_CLIP", "TANGENT_LEVEL", "TANGENT_PRIOR", "LOCAL_PRIOR")
 #: The run configuration keys a rule may set, for the same reason.
-CONFIG_KEYS = ("level_width", "tangent_width")
+CONFIG_KEYS = ("level_width", "tangent_width", "tangent_width_3d", "contact_level_width_3d")
 _DEFAULTS = {k: getattr(explorer_module, k) for k in CONSTANTS}
 
 
@@ -90,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rule", nargs=2, action="append", metavar=("NAME", "JSON"), help="a reporting rule to score")
     ap.add_argument("--shapes", default="paper", help="comma-separated shapes or sets (paper, held-out, tuned-3d, ...)")
     ap.add_argument("--sweep", choices=("clean", *quality.NOISY), default="clean")
+    ap.add_argument("--changes", default="{}", help="JSON run configuration changes of the kept runs (e.g. a team)")
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--jobs", type=int, default=2)
@@ -98,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     rules = {n: json.loads(j) for n, j in a.rule} if a.rule else {"default": {}}
     for n, r in rules.items():
         check_rule(n, r)
-    changes = {} if a.sweep == "clean" else quality.NOISY[a.sweep]
+    changes = {**({} if a.sweep == "clean" else quality.NOISY[a.sweep]), **json.loads(a.changes)}
     shapes = [x for s in a.shapes.split(",") for x in quality.SETS.get(s, (s,))]
     a.out.mkdir(parents=True, exist_ok=True)
     specs = {s: quality.specs_for(a.sweep, changes, s, a.seeds, a.duration, a.out / "meshes")[1] for s in shapes}

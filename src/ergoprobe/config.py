@@ -95,6 +95,17 @@ class RunConfig:
         of the surface contacts, with this kernel width in workspace units
         (:func:`ergoprobe.estimate.base.through_tangents`); 0 turns it off. Only the
         reported estimate changes, not the path.
+    tangent_width_3d
+        The same in 3D, where the tangent planes of the contacts are blended; 0 (default)
+        turns it off (the planes of 40-200 contacts over a solid bulge past its edges:
+        docs/3d.md).
+    contact_level_width_3d
+        ``"surface"`` rule on exact positions in 3D: the reported boundary is the posterior's
+        level set at a level of its own near each surface contact, the posterior at the
+        contacts averaged with this kernel width
+        (:func:`ergoprobe.estimate.base.through_contact_levels`), instead of the level set
+        moved onto the contacts by whole cells; 0 turns it off. Only the reported estimate
+        changes, not the path.
     snapshot_every
         Seconds between saved estimate snapshots.
     threads
@@ -152,6 +163,8 @@ class RunConfig:
     estimate_level: str | float = "auto"
     level_width: float | None = field(default=None, metadata=rule(gt=0))
     tangent_width: float = field(default=0.01, metadata=rule(ge=0, le=1))
+    tangent_width_3d: float = field(default=0.0, metadata=rule(ge=0, le=1))
+    contact_level_width_3d: float = field(default=0.03, metadata=rule(ge=0, le=1))
     threads: int = field(default=1, metadata=rule(ge=1, le=1024))
     estimator_lag: float = 0.0
     baselines: BaselineConfig = field(default_factory=BaselineConfig)

@@ -33,6 +33,7 @@ from ergoprobe.estimate.base import (
     normalize_density,
     reach_of,
     shape_mask,
+    through_contact_levels,
     through_contacts,
     through_tangents,
     within_reach,
@@ -92,6 +93,10 @@ TANGENT_PRIOR = 0.01
 #: ``{P >= 0.5}`` does not bulge into surface the probe has not touched, as a level lowered by
 #: the free readings beside the contacts does (docs/tuning.md).
 TANGENT_LEVEL = 0.5
+#: ``contact_level_width_3d > 0``: weight of the global contact level against the posterior at
+#: the surface contacts (:func:`~ergoprobe.estimate.base.through_contact_levels`), in contacts
+#: at zero distance: a tenth, so that within about a width of a contact its own level decides.
+LOCAL_PRIOR = 0.1
 
 
 def level_mode(config: RunConfig, estimator: Estimator) -> str | float:
@@ -493,25 +498,32 @@ class Explorer:
         sd = cfg.position_sd
         return through_contacts(solid, surface_counts, grid, width, max(SURFACE_CLIP, 3.0 * sd), FAR_SHIFT * sd)
 
+    def _exact_surface(self) -> bool:
+        """Whether the surface contacts' positions are exact (no position error told, none
+        the world does not know) and there is one: what the sub-cell steps of the reported
+        estimate need."""
+        return self.exact_positions and self.config.position_sd == 0.0 and len(self._surface) > 0
+
     def _tangents_apply(self) -> bool:
-        """Whether the reported estimate takes the tangent-line step: ``config.tangent_width >
-        0``, exact positions, 2D and a surface contact. (In 3D the contacts are too sparse for
-        the step to pay for its cost: docs/3d.md.)"""
-        cfg = self.config
-        return (
-            cfg.tangent_width > 0.0
-            and self.dim == 2
-            and self.exact_positions
-            and cfg.position_sd == 0.0
-            and len(self._surface) > 0
-        )
+        """Whether the reported estimate takes the tangent-line step: a positive width for
+        this dimension (:meth:`_tangent_width`) and exact surface contacts."""
+        return self._tangent_width() > 0.0 and self._exact_surface()
+
+    def _local_levels_apply(self) -> bool:
+        """Whether the reported estimate is the posterior at local contact levels
+        (``config.contact_level_width_3d > 0``): 3D and exact surface contacts."""
+        return self.config.contact_level_width_3d > 0.0 and self.dim == 3 and self._exact_surface()
+
+    def _tangent_width(self) -> float:
+        """``config.tangent_width`` in 2D, ``config.tangent_width_3d`` in 3D."""
+        return self.config.tangent_width if self.dim == 2 else self.config.tangent_width_3d
 
     def _onto_tangents(self, solid: np.ndarray, grid: Grid) -> np.ndarray:
         """The solid laid on the tangent lines of the surface contacts with a known normal
         (:func:`~ergoprobe.estimate.base.through_tangents`)."""
         X, N = self.surface_points, self._surface_n.view()
         known = np.isfinite(N).all(axis=1)
-        return through_tangents(solid, grid, X[known], N[known], self.config.tangent_width, TANGENT_PRIOR)
+        return through_tangents(solid, grid, X[known], N[known], self._tangent_width(), TANGENT_PRIOR)
 
     # -- acting ----------------------------------------------------------------------------
     def observation(self) -> Observation:
@@ -565,6 +577,9 @@ class Explorer:
             if self._tangents_apply():
                 mask = shape_mask(P, TANGENT_LEVEL) if level < TANGENT_LEVEL else solid
                 mask = self._onto_tangents(self._onto_contacts(mask, counts, g), g)
+            elif self._local_levels_apply():
+                width = self.config.contact_level_width_3d
+                mask = through_contact_levels(P, g, self.surface_points, width, level, LOCAL_PRIOR)
             else:
                 mask = self._onto_contacts(solid, counts, g)
         mask = self._reported(mask, level, seen, g)

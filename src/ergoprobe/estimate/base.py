@@ -451,6 +451,78 @@ def through_tangents(
     return _overlapping(shape_mask(out.reshape(grid.shape).astype(float), 0.5), solid)
 
 
+def through_contact_levels(
+    proba: GridValues,
+    grid: Grid,
+    points: Points,
+    width: float,
+    level: float,
+    prior: float,
+) -> np.ndarray:
+    """The level set of the posterior at a level of its own near each surface contact.
+
+    A contact reading taken while the probe was stopped lies on the surface, so the
+    posterior's value there, ``p_k = P(x_k)`` (interpolated at the exact position, not at a
+    cell centre), is the level whose set passes through ``x_k``. One global level
+    (:func:`contact_level`) cannot pass through every contact: where the probe slid along a
+    surface the posterior at it is low, where it pushed into a spot high. The local level
+    is the kernel-weighted mean of the contacts' values, with the global level as its prior
+    far from them,
+
+        L(x) = (sum_k w_k(x) p_k + prior level) / (sum_k w_k(x) + prior),
+        w_k(x) = exp(-|x - x_k|^2 / width^2),
+
+    and the solid is ``{P(x) >= L(x)}``, enclosed holes filled. The boundary then passes
+    through the contacts at the resolution of the posterior's interpolation rather than of
+    the grid's cells (:func:`through_contacts` moves a boundary by whole cells). With
+    position noise ``p_k`` is read at the wrong place: use it on exact positions.
+
+    Parameters
+    ----------
+    proba
+        ``grid.shape`` posterior ``P(y=1|x)`` at the cell centres.
+    grid
+        Its grid.
+    points
+        ``(m, n)`` surface contacts ``x_k``.
+    width
+        Kernel width of the weights, workspace units.
+    level
+        The level far from every contact.
+    prior
+        Weight of ``level``, in contacts at zero distance.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``grid.shape`` bool.
+    """
+    from scipy.ndimage import map_coordinates
+
+    P = np.asarray(proba, dtype=float).reshape(grid.shape)
+    pts = np.asarray(points, dtype=float).reshape(-1, grid.n)
+    if len(pts) == 0:
+        return shape_mask(P, level)
+    coords = ((pts - grid.bounds[:, 0]) / grid.spacing - 0.5).T  # cell-centre index coordinates
+    p_k = np.clip(map_coordinates(P, coords, order=1, mode="nearest"), *_LOCAL_RANGE)
+    cells = grid.cell_index(pts)
+    count = np.bincount(cells, minlength=grid.size).reshape(grid.shape).astype(float)
+    # beyond 4 widths of every contact a weight is below exp(-16) of the prior's: L is the
+    # prior's level there, so the sums are taken on the contacts' box grown by that much
+    box = bounding_box(count > 0, int(np.ceil(4.0 * width / float(grid.spacing.min()))))
+    assert box is not None
+    sub = box_grid(grid, box)
+    total = np.bincount(cells, p_k, minlength=grid.size).reshape(grid.shape)
+    L = np.full(grid.shape, float(level))
+    L[box] = (smooth_sum(total[box], sub, width) + prior * level) / (smooth_sum(count[box], sub, width) + prior)
+    return shape_mask(P - L, 0.0)
+
+
+#: Range the posterior at a contact is kept in as a local level (:func:`through_contact_levels`):
+#: a contact where the posterior is 0 or 1 would make every cell near it free or solid.
+_LOCAL_RANGE = (0.02, 0.98)
+
+
 def clipped_distance(solid: np.ndarray, grid: Grid, idx: np.ndarray, reach: float) -> Array:
     """``(len(idx),)`` signed distance of ``solid`` (:func:`signed_distance`) at the flat cells
     ``idx``, clipped to ``+-(reach + 2 cells)``, computed on the box around them grown by that
