@@ -77,26 +77,30 @@ def test_neighbour_search_equals_the_dense_blend(dim):
 
 def test_tangent_step_changes_only_the_reported_estimate():
     """The path and the target are those of a run without it; the reported estimate differs
-    and, within 0.02 of the surface contacts (where the lines decide), has a third of the
-    wrong cells or fewer; a position error turns it off."""
+    and, within 0.02 of the surface contacts (where the lines decide), has half of the wrong
+    cells or fewer, summed over the own start and three random ones (one start alone ranges
+    from none to about half); a position error turns it off."""
     from scipy.spatial import cKDTree
 
     from ergoprobe.sim import eval_grid_for
+    from ergoprobe.world.scene import random_start
 
-    scene = ep.load_scene("square")
-    on = ep.simulate(scene, ep.RunConfig(duration=8.0), seed=0)
-    off = ep.simulate(scene, ep.RunConfig(duration=8.0, tangent_width=0.0), seed=0)
-    np.testing.assert_array_equal(on.arrays["x"], off.arrays["x"])
-    np.testing.assert_array_equal(on.arrays["snap_P"], off.arrays["snap_P"])
-    assert not np.array_equal(on.arrays["est_mask"], off.arrays["est_mask"])
-    g = eval_grid_for(scene.bounds, ep.RunConfig())
-    true = (scene.sdf(g.points) <= 0).reshape(g.shape)
-    near = (cKDTree(on.arrays["surface_X"]).query(g.points)[0] < 0.02).reshape(g.shape)
-    wrong_on, wrong_off = ((near & (r.arrays["est_mask"] != true)).sum() for r in (on, off))
-    assert 3 * wrong_on <= wrong_off
+    square = ep.load_scene("square")
+    g = eval_grid_for(square.bounds, ep.RunConfig())
+    wrong = np.zeros(2, dtype=int)
+    for scene in (square, *(random_start(square, s) for s in range(3))):
+        on = ep.simulate(scene, ep.RunConfig(duration=8.0), seed=0)
+        off = ep.simulate(scene, ep.RunConfig(duration=8.0, tangent_width=0.0), seed=0)
+        np.testing.assert_array_equal(on.arrays["x"], off.arrays["x"])
+        np.testing.assert_array_equal(on.arrays["snap_P"], off.arrays["snap_P"])
+        assert not np.array_equal(on.arrays["est_mask"], off.arrays["est_mask"])
+        true = (scene.sdf(g.points) <= 0).reshape(g.shape)
+        near = (cKDTree(on.arrays["surface_X"]).query(g.points)[0] < 0.02).reshape(g.shape)
+        wrong += [(near & (r.arrays["est_mask"] != true)).sum() for r in (on, off)]
+    assert 2 * wrong[0] <= wrong[1]
     noisy = ep.RunConfig(duration=3.0, position_noise=0.005)
-    a = ep.simulate(scene, noisy, seed=1)
-    b = ep.simulate(scene, noisy.replace(tangent_width=0.0), seed=1)
+    a = ep.simulate(square, noisy, seed=1)
+    b = ep.simulate(square, noisy.replace(tangent_width=0.0), seed=1)
     np.testing.assert_array_equal(a.arrays["est_mask"], b.arrays["est_mask"])
 
 

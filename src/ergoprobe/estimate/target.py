@@ -52,7 +52,7 @@ class TargetConfig:
     """
 
     band: float | None = 0.05
-    uniform: float = 0.2
+    uniform: float = 0.15
     uniform_3d: float | None = 0.1
     score: str = "posterior"
     novelty: float | None = 10.0

@@ -292,7 +292,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                 "caption": (
                     "Left: the square run's final posterior P(contact | x) and estimate (white); middle: the final "
                     "target density eSAC spreads its time over (the posterior kept on the reachable side and in a "
-                    "thin band inside the estimate, touched surface yielding to untouched, 20 % uniform); right: the "
+                    "thin band inside the estimate, touched surface yielding to untouched, 15 % uniform); right: the "
                     "expected information density of the "
                     f"known square, the trace of the Fisher information of one reading of a sensor with "
                     f"P(y=1|x) = 1/(1+exp(phi(x)/s)), s = {S_DEFAULT:g}, about the square's centre, rotation and "

@@ -22,7 +22,7 @@ GENERAL_NOTES = (
     "probe, the estimated solid has its enclosed holes filled, the target density keeps the posterior on the "
     "reachable side and in a thin band inside the estimate, divides it by 1 + rho / 10 where rho counts the "
     "contacts within a kernel width (surface touched often yields to surface not touched yet) and mixes in "
-    "20 % uniform density (10 % in 3D), the actuator limit is |u| <= 6 "
+    "15 % uniform density (10 % in 3D), the actuator limit is |u| <= 6 "
     "(the paper gives none), and the default estimator is a bounded-cost SVM + Platt fit instead of "
     "scikit-learn's SVC refitted on every sample.",
     "A run is the same bit for bit for the same seed and the same number of BLAS threads; reproduce simulates "

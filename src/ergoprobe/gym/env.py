@@ -209,7 +209,7 @@ class ShapeExploreEnv(gym.Env):
         with self._pools.limit(limits=self.config.threads, user_api="blas"):
             self._reading = self.components.world.reset(self.run_seed)
             observe_tick(self.explorer, self.recorder, 0, self._reading)
-        self._n_updates = -1
+        self._scored_at: tuple[int, int] | None = None
         self._scores()
         return self._observation(), self._info(None)
 
@@ -252,10 +252,13 @@ class ShapeExploreEnv(gym.Env):
 
     # -- internals -------------------------------------------------------------------------
     def _scores(self) -> None:
-        """Gamma, IoU and entropy of the current estimate (they change only at estimator updates)."""
+        """Gamma, IoU and entropy of the current estimate. They change only at estimator
+        updates and, for the reported solid, which is moved onto the surface contacts read
+        since, at each new surface contact."""
         ex = self.explorer
-        if len(ex.update_t) != self._n_updates:
-            self._n_updates = len(ex.update_t)
+        key = (len(ex.update_t), len(ex.surface_points))
+        if key != self._scored_at:
+            self._scored_at = key
             est = ex.estimate()
             self._gamma, self._iou = snapshot_scores(est.mask, self._true_tg, est.grid)
             self._entropy = entropy_bits(est.P if est.fitted else None, est.grid)
