@@ -26,9 +26,10 @@ WHY = {
     "clean": "",
     "noisy": (
         "loop differs: under independent flips and position noise the estimated level set recedes and the surface "
-        "rule's shift puts it back on average, not on every start; the triangle's corners, touched at a graze, are "
-        "where it misses (13.7 % here, 13.2 % on the code before, commit 88bed4a, same numpy; docs/estimation.md). "
-        "The paper's numbers are one run each on the real robot"
+        "rule's shift puts it back on average, not on every start: single starts range from under 1 % to over 25 % "
+        "(bulges, missed parts, a false blob), so the median of 10 starts moves by several percent with any change "
+        "of the loop (docs/tuning.md); the triangle's corners, touched at a graze, are where it misses most "
+        "(docs/estimation.md). The paper's numbers are one run each on the real robot"
     ),
     "robot": (
         "loop differs: under --sensing robot the error is mostly the slow drift, shared by free readings and contacts "

@@ -25,8 +25,8 @@ TITLE = "Fig. baxterExp on a simulated Baxter arm"
 CORNER_WHY = (
     "loop differs: the posterior is high outside a corner only while the corner is unsearched (the paper's own "
     "explanation); our probe searches them, and a fitted SVM posterior rounds searched corners (Fig. 1's square: "
-    "see that claim). On the arm the five 60 s runs range from 0.41 to 1.52 at the end; the point probe's 30 s "
-    "triangle sweep gives a median of 0.59"
+    "see that claim). On the arm the ratio of each of the five 60 s runs moves with every change of the loop "
+    "(between 0.4 and 1.5 at the end over the changes measured; docs/experiments.md)"
 )
 #: The paper's Baxter runs: 60 s per shape; seeds per shape (and ``--quick``'s).
 FULL_DURATION, FULL_SEEDS = 60.0, 5

@@ -28,8 +28,8 @@ SHARE_MIN = 0.1
 PAPER_ALL_FOUND_S = 6.0
 #: Why the claim fails (measured on the full run; docs/experiments.md).
 ALL_FOUND_WHY = (
-    "loop differs: the paper's 6 s is one run; our loop needs a median of 9.3 s over 10 random starts (none "
-    "within 6 s; 9.9 s with the actuator limit 4). The paper's target and level 0.5 "
+    "loop differs: the paper's 6 s is one run; over 10 random starts our loop's median is longer (9.9 s with the "
+    "actuator limit 4). The paper's target and level 0.5 "
     "(examples/paper-settings.yaml) give the paper's run from (0.1, 0.1), first contacts at 1.12, 4.10 and "
     "5.15 s, but a median of 21.2 s over the random starts (4 of 10 never touch all three in 30 s): "
     "our uniform share is what finds the objects not found yet"
