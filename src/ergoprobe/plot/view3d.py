@@ -195,7 +195,7 @@ def plot_view3d(result: RunResult, path: str | Path | None = None):
     _draw_surface(ax, est_s, color=EST_3D, alpha=0.7, linewidth=0, shade=True)
     if len(contacts):
         ax.scatter(contacts[:, 0], contacts[:, 1], contacts[:, 2], s=4, c="k", depthshade=False)
-    _style3d(ax, scene, f"estimate P(contact | x) >= {_level(result):.2f} (orange), contacts (black)")
+    _style3d(ax, scene, "reported estimate (orange), contacts (black)")
     _draw_over_time(fig.add_subplot(gs[0, 2]), result)
     _draw_slices(fig, gs, scene, field, mask, grid)
     fig.suptitle(_suptitle(result, scene.name), fontsize=10)
