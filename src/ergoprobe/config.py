@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ergoprobe.control.esac import ESACConfig
 from ergoprobe.control.tracking import BaselineConfig
 from ergoprobe.errors import ConfigError
@@ -106,6 +108,14 @@ class RunConfig:
         (:func:`ergoprobe.estimate.base.through_contact_levels`), instead of the level set
         moved onto the contacts by whole cells; 0 turns it off. Only the reported estimate
         changes, not the path.
+    position_smoothing
+        Readings on each side over which the measured positions of the estimator's samples
+        are smoothed when the independent position jitter the algorithm is told
+        (``position_noise``, ``sensing.jitter``) is larger than its drift
+        (:mod:`ergoprobe.smoothing`): the samples
+        then reach the estimator that many readings late, and the position error the
+        reported estimate allows for (:attr:`smoothed_sd`) is the jitter's divided by
+        ``sqrt(2 h + 1)``; 0 turns it off.
     snapshot_every
         Seconds between saved estimate snapshots.
     threads
@@ -163,6 +173,7 @@ class RunConfig:
     estimate_level: str | float = "auto"
     level_width: float | None = field(default=None, metadata=rule(gt=0))
     tangent_width: float = field(default=0.01, metadata=rule(ge=0, le=1))
+    position_smoothing: int = field(default=5, metadata=rule(ge=0, le=100))
     tangent_width_3d: float = field(default=0.0, metadata=rule(ge=0, le=1))
     contact_level_width_3d: float = field(default=0.03, metadata=rule(ge=0, le=1))
     threads: int = field(default=1, metadata=rule(ge=1, le=1024))
@@ -238,7 +249,28 @@ class RunConfig:
         sample. The measurements behind the defaults are in docs/tuning.md.
         """
         depth = self.blocked_depth_3d if dim == 3 else self.blocked_depth
-        return max(depth, 1.5 * self.position_sd) if depth > 0 else 0.0
+        return max(depth, 1.5 * self.smoothed_sd) if depth > 0 else 0.0
+
+    @property
+    def smoothing_half(self) -> int:
+        """Readings on each side the sample positions are smoothed over: ``position_smoothing``
+        where the independent jitter the algorithm is told is larger than the drift, else 0
+        (where the drift dominates, smoothing removes little and delays every sample)."""
+        jitter = float(np.hypot(self.position_noise, self.sensing.jitter))
+        return self.position_smoothing if jitter > self.sensing.drift else 0
+
+    @property
+    def smoothed_sd(self) -> float:
+        """:attr:`position_sd` with its jitter part reduced as the smoothing reduces it
+        (:func:`ergoprobe.smoothing.jitter_factor`); the drift is shared by neighbouring
+        readings and stays."""
+        h = self.smoothing_half
+        if h == 0:
+            return self.position_sd
+        from ergoprobe.smoothing import jitter_factor
+
+        jitter = float(np.hypot(self.position_noise, self.sensing.jitter)) * jitter_factor(h)
+        return float(np.hypot(jitter, self.sensing.drift))
 
     @property
     def position_sd(self) -> float:

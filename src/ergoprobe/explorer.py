@@ -41,6 +41,7 @@ from ergoprobe.estimate.base import (
 from ergoprobe.estimate.target import ContactDensity, posterior_target
 from ergoprobe.grid import Grid, as_bounds
 from ergoprobe.registry import CONTROLLERS, ESTIMATORS
+from ergoprobe.smoothing import PositionSmoother
 from ergoprobe.worlds.base import Reading
 
 
@@ -270,6 +271,7 @@ class Explorer:
         self._impulse: Vector | None = None
         lag = cfg.sensing.latency if cfg.sensing.compensate_latency else 0
         self._past: deque[tuple[Reading, Vector | None]] = deque(maxlen=lag + 1)
+        self._smoother = PositionSmoother(cfg.smoothing_half) if cfg.smoothing_half > 0 else None
 
     # -- observing -------------------------------------------------------------------------
     def observe(self, reading: Reading) -> None:
@@ -281,6 +283,8 @@ class Explorer:
         if (self._job is not None or self._unsteered is not None) and self.n_observed >= self._apply_at:
             self._apply()  # an update that ran beside the loop steers from this tick
         sensed = self._aligned(reading)
+        if sensed is not None and self._smoother is not None:
+            sensed = self._smoother.push(sensed)  # the reading h ticks back, its positions smoothed
         if sensed is not None:
             self._track_motion(*sensed)
             for i in range(sensed[0].k):
@@ -495,14 +499,14 @@ class Explorer:
         (:func:`~ergoprobe.estimate.base.through_contacts`)."""
         cfg = self.config
         width = cfg.level_width or 0.5 * cfg.svm.sigma_for(self.dim)
-        sd = cfg.position_sd
+        sd = cfg.smoothed_sd
         return through_contacts(solid, surface_counts, grid, width, max(SURFACE_CLIP, 3.0 * sd), FAR_SHIFT * sd)
 
     def _exact_surface(self) -> bool:
         """Whether the surface contacts' positions are exact (no position error told, none
         the world does not know) and there is one: what the sub-cell steps of the reported
         estimate need."""
-        return self.exact_positions and self.config.position_sd == 0.0 and len(self._surface) > 0
+        return self.exact_positions and self.config.smoothed_sd == 0.0 and len(self._surface) > 0
 
     def _tangents_apply(self) -> bool:
         """Whether the reported estimate takes the tangent-line step: a positive width for
