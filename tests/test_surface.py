@@ -91,9 +91,10 @@ def test_surface_rule_leaves_the_loop_alone():
 
 
 def test_surface_rule_removes_the_shrinkage_under_position_noise():
-    """Noisy sweep (3 % flips, position noise 0.02) on the disc, three starts: the estimate
+    """Noisy sweep (3 % flips, position noise 0.02) on the disc, three starts, the raw
+    positions (the shrinkage the rule is for; smoothed positions shrink it less): the estimate
     moved onto the contacts has a smaller area error than the level set on every start."""
-    cfg = RunConfig(duration=20.0, noise=0.03, position_noise=0.02)
+    cfg = RunConfig(duration=20.0, noise=0.03, position_noise=0.02, position_smoothing=0)
     for s in (0, 1, 2):
         m = simulate(random_start(load_scene("circle"), s), cfg, seed=s).metrics["estimates"]
         assert m["surface"]["area_error"] < 0.6 * m["contacts"]["area_error"], m
