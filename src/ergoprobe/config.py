@@ -88,7 +88,8 @@ class RunConfig:
         ``"surface"`` for the grid SVM (``svm``), 0.5 for the others (see
         :func:`ergoprobe.explorer.level_mode`); ``"surface"``: the contacts' level, its
         boundary then moved to pass through the surface contacts on average and, far from
-        them, outward by 1.5 ``position_sd`` (:func:`ergoprobe.estimate.base.through_contacts`).
+        them, outward by 1.5 ``position_sd`` on raw positions (none on smoothed ones,
+        ``position_smoothing``; :func:`ergoprobe.estimate.base.through_contacts`).
     level_width
         Kernel width of the ``"surface"`` rule's weights; ``None``: half the SVM kernel width.
     tangent_width

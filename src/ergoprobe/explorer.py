@@ -81,7 +81,8 @@ SURFACE_CLIP = 0.05
 #: ``estimate_level = "surface"``: far from the surface contacts the boundary moves outward
 #: by this many standard deviations of the position error the algorithm is told
 #: (``RunConfig.position_sd``): with position noise, free readings that delimit a surface
-#: lie inside it as often as outside, and the posterior's boundary recedes behind them.
+#: lie inside it as often as outside, and the posterior's boundary recedes behind them. Not on
+#: smoothed positions (``RunConfig.smoothing_half > 0``), whose residual error is not independent.
 #: Measured on the noisy sweep's circle, square and triangle (docs/estimation.md).
 FAR_SHIFT = 1.5
 #: ``tangent_width > 0``: weight of the estimate's own boundary against the surface contacts'
@@ -496,11 +497,15 @@ class Explorer:
 
     def _onto_contacts(self, solid: np.ndarray, surface_counts: Array, grid: Grid) -> np.ndarray:
         """``estimate_level = "surface"``: the solid moved onto the surface contacts
-        (:func:`~ergoprobe.estimate.base.through_contacts`)."""
+        (:func:`~ergoprobe.estimate.base.through_contacts`). Far from them it moves out by
+        :data:`FAR_SHIFT` times the position error, except on positions smoothed along the
+        path: their residual error is shared by neighbouring readings and moves the free
+        readings near a surface together instead of mixing them across it (docs/tuning.md)."""
         cfg = self.config
         width = cfg.level_width or 0.5 * cfg.svm.sigma_for(self.dim)
         sd = cfg.smoothed_sd
-        return through_contacts(solid, surface_counts, grid, width, max(SURFACE_CLIP, 3.0 * sd), FAR_SHIFT * sd)
+        far = 0.0 if cfg.smoothing_half > 0 else FAR_SHIFT * sd
+        return through_contacts(solid, surface_counts, grid, width, max(SURFACE_CLIP, 3.0 * sd), far)
 
     def _exact_surface(self) -> bool:
         """Whether the surface contacts' positions are exact (no position error told, none
