@@ -165,8 +165,10 @@ def test_blocked_depth_clears_the_position_noise():
     assert cfg.blocked_depth_for(3) == 0.03
     raw = cfg.replace(position_noise=0.02, position_smoothing=0)
     assert raw.blocked_depth_for(2) == pytest.approx(0.03)  # 1.5 times the noise
-    smoothed = cfg.replace(position_noise=0.025)  # smoothed over 11 readings: 0.025 / sqrt(11)
-    assert smoothed.blocked_depth_for(2) == pytest.approx(1.5 * 0.025 / np.sqrt(11))
+    from ergoprobe.smoothing import jitter_factor
+
+    smoothed = cfg.replace(position_noise=0.02)  # a smoothed contact's error: 0.6 of the jitter
+    assert smoothed.blocked_depth_for(2) == pytest.approx(1.5 * 0.02 * jitter_factor(5, knot=True))
     assert cfg.replace(blocked_depth=0.0, position_noise=0.02).blocked_depth_for(2) == 0.0
     for bad in (-0.01, "deep", True):
         with pytest.raises(ep.ConfigError, match="blocked_depth"):

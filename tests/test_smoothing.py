@@ -63,6 +63,30 @@ def test_jitter_is_divided_by_about_the_square_root_of_the_window():
     assert jitter_factor(half) == pytest.approx(1 / np.sqrt(11))
 
 
+@pytest.mark.parametrize("half", [2, 5])
+def test_at_a_blocked_reading_the_jitter_factor_is_the_knots(half):
+    """A surface contact is a knot of the fit: its smoothed error is ``jitter_factor(h,
+    knot=True)`` of the jitter (within 10 %), larger than a free reading's; three blocked
+    readings in a row are not smoothed at all."""
+    rng = np.random.default_rng(half)
+    w, sd = 2 * half + 1, 0.02
+    knot = np.zeros(w, bool)
+    knot[half] = True
+    tau = np.arange(w) - half
+    err = []
+    for _ in range(4000):
+        v1, v2 = rng.normal(0.0, 0.01, 2)
+        true = np.where(tau < 0, v1 * tau, v2 * tau)[:, None, None] + 0.5  # a bounce at the centre
+        P = true + rng.normal(0.0, sd, true.shape)
+        err.append(smoothed_at(P, knot, half)[0, 0] - 0.5)
+    assert np.std(err) == pytest.approx(sd * jitter_factor(half, knot=True), rel=0.1)
+    assert jitter_factor(half) < jitter_factor(half, knot=True) < 1.0
+    slide = np.zeros(w, bool)
+    slide[half - 1 : half + 2] = True
+    P = rng.normal(0.0, sd, (w, 1, 1))
+    np.testing.assert_allclose(smoothed_at(P, slide, half), P[half], atol=1e-12)
+
+
 def test_the_explorer_smooths_only_where_the_jitter_dominates():
     """Without jitter, or with a drift larger than it (``--sensing robot``), nothing is
     smoothed (the told error and the blocked depth are as before); with it the samples'
@@ -73,8 +97,10 @@ def test_the_explorer_smooths_only_where_the_jitter_dominates():
     assert clean.smoothing_half == 0 and clean.smoothed_sd == clean.position_sd == 0.0
     robot = config_from_dict({"sensing": "robot"}, source="test")
     assert robot.smoothing_half == 0 and robot.smoothed_sd == robot.position_sd > 0
+    late = {"position_noise": 0.02, "sensing": {"latency": 3, "compensate_latency": False}}
+    assert config_from_dict(late, source="test").smoothing_half == 0  # the knots would be late
     assert noisy.smoothing_half == 5
-    assert noisy.smoothed_sd == pytest.approx(0.02 / np.sqrt(11))
+    assert noisy.smoothed_sd == pytest.approx(0.02 * jitter_factor(5, knot=True))
     assert noisy.replace(position_smoothing=0).smoothed_sd == 0.02
     n = 400
     true = np.stack([np.linspace(0.1, 0.9, n), np.full(n, 0.3)], 1)

@@ -107,16 +107,18 @@ class RunConfig:
         level set at a level of its own near each surface contact, the posterior at the
         contacts averaged with this kernel width
         (:func:`ergoprobe.estimate.base.through_contact_levels`), instead of the level set
-        moved onto the contacts by whole cells; 0 turns it off. Only the reported estimate
-        changes, not the path.
+        moved onto the contacts by whole cells; 0 turns it off, and a positive
+        ``tangent_width_3d`` takes its place. Only the reported estimate changes, not the path.
     position_smoothing
         Readings on each side over which the measured positions of the estimator's samples
         are smoothed when the independent position jitter the algorithm is told
         (``position_noise``, ``sensing.jitter``) is larger than its drift
         (:mod:`ergoprobe.smoothing`): the samples
-        then reach the estimator that many readings late, and the position error the
-        reported estimate allows for (:attr:`smoothed_sd`) is the jitter's divided by
-        ``sqrt(2 h + 1)``; 0 turns it off.
+        then reach the estimator that many readings late (the last ``h`` of a run never), and
+        the position error the rules allow for (:attr:`smoothed_sd`) is that of a smoothed
+        surface contact (0.6 of the jitter at ``h = 5``; free readings away from contacts:
+        ``1 / sqrt(2 h + 1)``). Off where the contact signal is late and not compensated
+        (``sensing.latency`` without ``compensate_latency``); 0 turns it off.
     snapshot_every
         Seconds between saved estimate snapshots.
     threads
@@ -258,19 +260,21 @@ class RunConfig:
         where the independent jitter the algorithm is told is larger than the drift, else 0
         (where the drift dominates, smoothing removes little and delays every sample)."""
         jitter = float(np.hypot(self.position_noise, self.sensing.jitter))
-        return self.position_smoothing if jitter > self.sensing.drift else 0
+        late = self.sensing.latency > 0 and not self.sensing.compensate_latency  # knots at the wrong readings
+        return self.position_smoothing if jitter > self.sensing.drift and not late else 0
 
     @property
     def smoothed_sd(self) -> float:
-        """:attr:`position_sd` with its jitter part reduced as the smoothing reduces it
-        (:func:`ergoprobe.smoothing.jitter_factor`); the drift is shared by neighbouring
+        """:attr:`position_sd` with its jitter part reduced as the smoothing reduces it at a
+        surface contact, which the rules it sets are about (a blocked reading, a knot of the
+        fit: :func:`ergoprobe.smoothing.jitter_factor`); the drift is shared by neighbouring
         readings and stays."""
         h = self.smoothing_half
         if h == 0:
             return self.position_sd
         from ergoprobe.smoothing import jitter_factor
 
-        jitter = float(np.hypot(self.position_noise, self.sensing.jitter)) * jitter_factor(h)
+        jitter = float(np.hypot(self.position_noise, self.sensing.jitter)) * jitter_factor(h, knot=True)
         return float(np.hypot(jitter, self.sensing.drift))
 
     @property

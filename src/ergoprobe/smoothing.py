@@ -7,8 +7,9 @@ around one and reading the line at it divides the jitter's standard deviation by
 velocity jumps, so the line bends there: the fit is continuous and piecewise linear with a
 knot at every blocked reading of the window. A reading leaves the smoother ``h`` readings
 after it came in, with its positions replaced and everything else (time, state, labels,
-blocked flags, normals) as it was. The path's slow bias (drift, a calibration offset) is
-shared by neighbouring readings and stays. Depends on numpy.
+blocked flags, normals) as it was; the last ``h`` readings of a run stay in it. The path's
+slow bias (drift, a calibration offset) is shared by neighbouring readings and stays.
+Depends on numpy.
 """
 
 from __future__ import annotations
@@ -21,10 +22,37 @@ from ergoprobe._types import Vector
 from ergoprobe.worlds.base import Reading
 
 
-def jitter_factor(half: int) -> float:
+def jitter_factor(half: int, knot: bool = False) -> float:
     """The factor the jitter's standard deviation is multiplied by at ``half`` readings on
-    each side (the intercept of a least-squares line through ``2 half + 1`` points)."""
-    return 1.0 / float(np.sqrt(2 * half + 1))
+    each side: the length of the fit's weight row at the smoothed reading.
+
+    Without a knot the fit is one line through ``2 half + 1`` points (``1 / sqrt(2 half +
+    1)``); at a blocked reading (``knot``), which every surface contact is, it is the joint
+    end of two one-sided lines and the factor is larger (0.60 at ``half = 5``). A reading
+    blocked with its neighbours (a slide) is not smoothed at all (factor 1).
+    """
+    w = 2 * half + 1
+    blocked = np.zeros(w, dtype=bool)
+    blocked[half] = knot
+    A = _design(np.arange(w, dtype=float) - half, blocked)
+    row = _row(np.arange(w, dtype=float) - half, blocked, half)
+    return float(np.linalg.norm(row @ np.linalg.pinv(A)))
+
+
+def _knots(tau: np.ndarray, blocked: np.ndarray) -> list[float]:
+    """The knots of a window: its blocked readings but the two at its ends (redundant there)."""
+    w = len(tau)
+    return [float(tau[j]) for j in np.flatnonzero(blocked) if 0 < j < w - 1]
+
+
+def _design(tau: np.ndarray, blocked: np.ndarray) -> np.ndarray:
+    """``(w, 2 + knots)`` basis: a line and a hinge at each knot (continuous, piecewise linear)."""
+    return np.column_stack([np.ones(len(tau)), tau, *(np.maximum(tau - t, 0.0) for t in _knots(tau, blocked))])
+
+
+def _row(tau: np.ndarray, blocked: np.ndarray, m: int) -> np.ndarray:
+    """The basis at reading ``m``."""
+    return np.concatenate([[1.0, tau[m]], [max(tau[m] - t, 0.0) for t in _knots(tau, blocked)]])
 
 
 def smoothed_at(P: np.ndarray, blocked: np.ndarray, m: int) -> np.ndarray:
@@ -46,11 +74,8 @@ def smoothed_at(P: np.ndarray, blocked: np.ndarray, m: int) -> np.ndarray:
     """
     w = P.shape[0]
     tau = np.arange(w, dtype=float) - m
-    knots = [tau[j] for j in np.flatnonzero(blocked) if 0 < j < w - 1]
-    A = np.column_stack([np.ones(w), tau, *(np.maximum(tau - t, 0.0) for t in knots)])
-    coef, *_ = np.linalg.lstsq(A, P.reshape(w, -1), rcond=None)
-    row = np.concatenate([[1.0, 0.0], [max(-t, 0.0) for t in knots]])
-    return (row @ coef).reshape(P.shape[1:])
+    coef, *_ = np.linalg.lstsq(_design(tau, blocked), P.reshape(w, -1), rcond=None)
+    return (_row(tau, blocked, m) @ coef).reshape(P.shape[1:])
 
 
 class PositionSmoother:

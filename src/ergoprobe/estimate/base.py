@@ -470,9 +470,11 @@ def through_contact_levels(
     far from them,
 
         L(x) = (sum_k w_k(x) p_k + prior level) / (sum_k w_k(x) + prior),
-        w_k(x) = exp(-|x - x_k|^2 / width^2),
+        w_k(x) = exp(-|x - c_k|^2 / width^2),
 
-    and the solid is ``{P(x) >= L(x)}``, enclosed holes filled. The boundary then passes
+    with ``c_k`` the centre of the cell holding ``x_k`` (the weights are summed per cell; the
+    values ``p_k`` are read at the exact positions), and the solid is ``{P(x) >= L(x)}``,
+    enclosed holes filled. The boundary then passes
     through the contacts at the resolution of the posterior's interpolation rather than of
     the grid's cells (:func:`through_contacts` moves a boundary by whole cells). With
     position noise ``p_k`` is read at the wrong place: use it on exact positions.

@@ -26,8 +26,8 @@ WHY = {
     "clean": "",
     "noisy": (
         "loop differs: under independent flips and position noise, free readings a hair outside a surface are "
-        "scattered into it; smoothing the positions along the path leaves about a third of the noise, and single "
-        "starts range from under 1 % to over 25 % "
+        "scattered into it; smoothing the positions along the path leaves a third of the noise on free readings and "
+        "0.6 of it at contacts, and single starts range from under 1 % to over 40 % "
         "(bulges, missed parts, a false blob), so the median of 10 starts moves by several percent with any change "
         "of the loop (docs/tuning.md); the triangle's corners, touched at a graze, are where it misses most "
         "(docs/estimation.md). The paper's numbers are one run each on the real robot"
