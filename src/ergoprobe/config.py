@@ -259,9 +259,9 @@ class RunConfig:
         """Readings on each side the sample positions are smoothed over: ``position_smoothing``
         where the independent jitter the algorithm is told is larger than the drift, else 0
         (where the drift dominates, smoothing removes little and delays every sample)."""
-        jitter = float(np.hypot(self.position_noise, self.sensing.jitter))
         late = self.sensing.latency > 0 and not self.sensing.compensate_latency  # knots at the wrong readings
-        return self.position_smoothing if jitter > self.sensing.drift and not late else 0
+        dominant = self.sensing.known_jitter(self.position_noise) > self.sensing.drift
+        return self.position_smoothing if dominant and not late else 0
 
     @property
     def smoothed_sd(self) -> float:
@@ -274,7 +274,7 @@ class RunConfig:
             return self.position_sd
         from ergoprobe.smoothing import jitter_factor
 
-        jitter = float(np.hypot(self.position_noise, self.sensing.jitter)) * jitter_factor(h, knot=True)
+        jitter = self.sensing.known_jitter(self.position_noise) * jitter_factor(h, knot=True)
         return float(np.hypot(jitter, self.sensing.drift))
 
     @property

@@ -511,7 +511,7 @@ class Explorer:
         """Whether the surface contacts' positions are exact (no position error told, none
         the world does not know) and there is one: what the sub-cell steps of the reported
         estimate need."""
-        return self.exact_positions and self.config.smoothed_sd == 0.0 and len(self._surface) > 0
+        return self.exact_positions and self.config.position_sd == 0.0 and len(self._surface) > 0
 
     def _tangents_apply(self) -> bool:
         """Whether the reported estimate takes the tangent-line step: a positive width for

@@ -15,6 +15,7 @@ Depends on numpy.
 from __future__ import annotations
 
 from collections import deque
+from functools import lru_cache
 
 import numpy as np
 
@@ -22,6 +23,7 @@ from ergoprobe._types import Vector
 from ergoprobe.worlds.base import Reading
 
 
+@lru_cache(maxsize=64)
 def jitter_factor(half: int, knot: bool = False) -> float:
     """The factor the jitter's standard deviation is multiplied by at ``half`` readings on
     each side: the length of the fit's weight row at the smoothed reading.
@@ -29,7 +31,8 @@ def jitter_factor(half: int, knot: bool = False) -> float:
     Without a knot the fit is one line through ``2 half + 1`` points (``1 / sqrt(2 half +
     1)``); at a blocked reading (``knot``), which every surface contact is, it is the joint
     end of two one-sided lines and the factor is larger (0.60 at ``half = 5``). A reading
-    blocked with its neighbours (a slide) is not smoothed at all (factor 1).
+    blocked with its neighbours (a slide) is not smoothed at all (factor 1). Cached: the
+    rules ask for it at every reported estimate.
     """
     w = 2 * half + 1
     blocked = np.zeros(w, dtype=bool)

@@ -118,6 +118,11 @@ class SensingConfig:
         """Whether any error of this table is switched on."""
         return any((self.jitter, self.offset, self.drift, self.latency, self.p_false_contact, self.p_missed_contact))
 
+    def known_jitter(self, position_noise: float) -> float:
+        """Standard deviation of the independent part of the position error the algorithm
+        may be told: ``position_noise`` and this table's ``jitter``, the same kind of error."""
+        return float(np.hypot(position_noise, self.jitter))
+
     def known_sd(self, position_noise: float) -> float:
         """Standard deviation of the position error between readings taken a few seconds
         apart (jitter and drift; the offset is shared by every reading), which the
