@@ -58,6 +58,21 @@ CASES = [
 ]
 
 
+@pytest.mark.parametrize(("bounds", "K"), [(B2, 20), (B2R, (12, 7)), (B3, (6, 5, 4))])
+def test_tables_are_the_trigonometric_ones(bounds, K):
+    """The fast step's cos/sin tables (powers of one complex number per coordinate) against
+    ``np.cos``/``np.sin`` of ``omega_k (x - l)``, points inside and beyond the box."""
+    basis = FourierBasis(bounds, K)
+    esac = ESAC(DoubleIntegrator(bounds.shape[0]), basis, ESACConfig(), dt=0.01)
+    L = bounds[:, 1] - bounds[:, 0]
+    pos = bounds[:, 0] + np.random.default_rng(3).uniform(-0.2, 1.2, (50, bounds.shape[0])) * L
+    cs, sn = esac._tables(pos)
+    for i, om in enumerate(basis.omega):
+        arg = np.multiply.outer(pos[:, i] - bounds[i, 0], om)
+        np.testing.assert_allclose(cs[:, i, : len(om)], np.cos(arg), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(sn[:, i, : len(om)], np.sin(arg), rtol=0, atol=1e-13)
+
+
 # -- fast path == reference path ---------------------------------------------------------------------
 @pytest.mark.parametrize(("bounds", "K", "pos", "vel"), CASES)
 @pytest.mark.parametrize("u_max", [4.0, 1e9])

@@ -125,14 +125,32 @@ def test_sampled_path_gives_the_iterates_of_the_grid_path(torus_samples):
     assert (s.newton_steps_, s.cg_steps_) == (g.newton_steps_, g.cg_steps_)
 
 
-def test_auto_picks_the_sampled_cells_in_3d_while_they_are_few(torus_samples):
+def test_auto_picks_the_sampled_cells_while_they_are_few(torus_samples):
     X, y = torus_samples
     est = FastSVM(sigma=0.12, cell=0.02, bounds=BOX).fit(X[:500], y[:500])
     assert est.operator_ == "sampled"
     dense = FastSVM(sigma=0.12, cell=0.2, bounds=BOX).fit(X, y)  # 5^3 cells, nearly all sampled
     assert dense.operator_ == "grid"
-    flat = FastSVM(bounds=BOX[:2]).fit(X[:500, :2], y[:500])
-    assert flat.operator_ == "grid"
+    flat = FastSVM(bounds=BOX[:2]).fit(X[:500, :2], y[:500])  # 500 samples on about 65,000 cells
+    assert flat.operator_ == "sampled"
+    coarse = FastSVM(cell=0.1, bounds=BOX[:2]).fit(X[:500, :2], y[:500])  # 7^2 cells, most sampled
+    assert coarse.operator_ == "grid"
+    share = FastSVM(bounds=BOX[:2], sampled_share=0.0).fit(X[:500, :2], y[:500])
+    assert share.operator_ == "grid"
+
+
+def test_sampled_path_gives_the_iterates_of_the_grid_path_in_2d(torus_samples):
+    X, y = torus_samples
+    fits = {}
+    for op in ("sampled", "grid"):
+        est = FastSVM(sigma=0.07, cell=0.0075, bounds=BOX[:2], operator=op)
+        for j in range(0, 1200, 10):
+            est.partial_fit(X[j : j + 10, :2], y[j : j + 10])
+        fits[op] = est
+    s, g = fits["sampled"], fits["grid"]
+    np.testing.assert_allclose(s.V_, g.V_, rtol=1e-8, atol=1e-10)
+    assert (s.A_, s.B_) == pytest.approx((g.A_, g.B_), rel=1e-7)
+    assert (s.newton_steps_, s.cg_steps_) == (g.newton_steps_, g.cg_steps_)
 
 
 def test_short_3d_updates_track_the_converged_fit(torus_samples):

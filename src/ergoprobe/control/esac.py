@@ -210,6 +210,7 @@ class ESAC:
             for i in range(npos):
                 om[i, : basis.shape[i]] = basis.omega[i]
             self._omega = om
+            self._omega1 = np.pi / basis.L[:npos]  # omega_1 per axis: the tables' base frequency
             self._low = basis.low[:npos]
             self._m_omega = [-w for w in basis.omega]
             self._dt_hk = self.dt / basis.h_k
@@ -332,8 +333,7 @@ class ESAC:
         the predicted ``c_k``, the time average over ``t_tot`` seconds (history and horizon)."""
         c, b = self.config, self.basis
         npos, m = pos.shape[1], pos.shape[0]
-        arg = (pos - self._low)[:, :, None] * self._omega[None]  # (m, n, K)
-        cs, sn = np.cos(arg), np.sin(arg)
+        cs, sn = self._tables(pos)
         if npos == 2:
             K0, K1 = b.shape
             c0, c1 = cs[:, 0, :K0], cs[:, 1, :K1]
@@ -359,6 +359,30 @@ class ESAC:
             pos - np.minimum(np.maximum(pos, self._bar_lo), self._bar_hi)
         )
         return lx, c_k
+
+    def _tables(self, pos: Points) -> tuple[Array, Array]:
+        """``cos`` and ``sin`` of ``omega_k (x - l)`` ``(m, n_pos, K_max)`` at the points ``pos`` ``(m, n_pos)``.
+
+        ``omega_k = k pi / L`` on each axis, so the tables are the powers ``z^k`` of one unit
+        complex number per coordinate, ``z = exp(i pi (x - l) / L)``: filled by doubling
+        (``z^(k + j) = z^k z^j``, about ``log2 K`` products) instead of ``2 m n K``
+        trigonometric calls, which cost most of a step. Equal to them within a few
+        ``1e-15`` for the basis's ``K`` (tested).
+        """
+        K = self._omega.shape[1]
+        Z = np.empty((K, *pos.shape), dtype=complex)  # power-major: each product is contiguous
+        Z[0] = 1.0
+        if K > 1:
+            theta = (pos - self._low) * self._omega1
+            np.cos(theta, out=Z[1].real)
+            np.sin(theta, out=Z[1].imag)
+        k = 2
+        while k < K:
+            j = min(k, K - k)
+            np.multiply(Z[:j], Z[k // 2] * Z[k - k // 2], out=Z[k : k + j])
+            k += j
+        Z = Z.transpose(1, 2, 0)
+        return np.ascontiguousarray(Z.real), np.ascontiguousarray(Z.imag)
 
     def _act_on(self, x: Vector, rho0: Vector) -> Vector:
         """The saturated action of eq. 12 for the adjoint ``rho(t_0)`` ``(n_x,)``."""

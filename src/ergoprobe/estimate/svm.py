@@ -51,6 +51,12 @@ if TYPE_CHECKING:
 
 WEIGHTS = ("count", "balanced", "sqrt", "one")
 OPERATORS = ("auto", "grid", "sampled")
+#: ``operator = "auto"``: the largest share of the training grid's cells that may hold samples
+#: for the Newton iteration to run on them alone, per dimension. In 2D the whole-grid product
+#: is two matrix products (compute bound) and the sampled one is memory bound per cell: on the
+#: square's 134^2 training grid they cost the same between 16 % and 21 % of the cells (60 to
+#: 90 s of exploration). In 3D the whole-grid product costs ``N^3 r`` (docs/3d.md).
+SAMPLED_SHARE = {2: 0.15, 3: 0.3}
 PRECISIONS = ("float64", "float32")
 CG_STEPS = 10  # conjugate-gradient steps of one streaming update (2D)
 RANK_TOL = 1e-9  # relative eigenvalue cut of the per-axis feature maps (2D)
@@ -76,8 +82,9 @@ class EstimatorConfig:
         surface in the same time, so a wider kernel spreads each contact further along it.
     operator
         Where the fast estimator's Newton iteration evaluates the feature map: ``auto``
-        (on the sampled cells in 3D, see :class:`SampledOperator`), ``grid`` (every training
-        cell, the straightforward path) or ``sampled``. The iterates are the same.
+        (on the sampled cells while they are few, see :data:`SAMPLED_SHARE` and
+        :class:`SampledOperator`), ``grid`` (every training cell, the straightforward path)
+        or ``sampled``. The iterates are the same.
     cg_steps_3d
         Conjugate-gradient steps of one streaming update in 3D; ``None``: as in 2D (10). Fewer
         make the update cheaper but let the estimate lag: 4 gave the torus a median volume
@@ -407,8 +414,8 @@ class FastSVM:
         Where the Newton iteration evaluates the feature map: ``"grid"`` on every training
         cell (:class:`GridOperator`, the straightforward path), ``"sampled"`` on the cells that
         hold samples (:class:`SampledOperator`; the same iterates, as every other cell has zero
-        loss weight) or ``"auto"``: sampled in 3D while those cells are at most
-        ``sampled_share`` of the grid.
+        loss weight) or ``"auto"``: sampled while those cells are at most ``sampled_share``
+        of the grid (``None``: :data:`SAMPLED_SHARE` of the dimension).
     precision
         ``"float64"`` or ``"float32"``: the precision of the conjugate-gradient steps'
         products and vectors on the sampled cells (:class:`SampledOperator`); everything
@@ -453,7 +460,7 @@ class FastSVM:
         tol: float = 0.1,
         exact_share: float = 0.05,
         operator: str = "auto",
-        sampled_share: float = 0.3,
+        sampled_share: float | None = None,
         precision: str = "float64",
     ):
         if weight not in WEIGHTS:
@@ -474,7 +481,7 @@ class FastSVM:
         if operator not in OPERATORS:
             raise ValueError(f"operator must be one of {', '.join(OPERATORS)}, got {operator!r}")
         self.operator = operator
-        self.sampled_share = float(sampled_share)
+        self.sampled_share = None if sampled_share is None else float(sampled_share)
         if precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
         self.precision = precision
@@ -581,15 +588,17 @@ class FastSVM:
     def _operator(self, store: CellStore) -> tuple[GridOperator | SampledOperator, np.ndarray, np.ndarray]:
         """The feature map the Newton iteration uses, with the loss weights ``w0, w1`` on its cells.
 
-        ``operator = "auto"``: on the sampled cells alone in 3D while they are at most
-        ``sampled_share`` of the grid (the dense grid product costs ``N^3 r``, the sampled
-        one about ``N^2 r^2`` plus ``m r``), else on the whole grid. The sampled path reads
-        the counts of its cells only, never the whole grid.
+        ``operator = "auto"``: on the sampled cells alone while they are at most
+        ``sampled_share`` of the grid (:data:`SAMPLED_SHARE`: where the sampled products,
+        about ``m r`` per cell plus the held rows' dense part, cost what the whole grid's
+        do), else on the whole grid. The sampled path reads the counts of its cells only,
+        never the whole grid.
         """
         cells, grid = store.cells, store.grid
         mode = self.operator
         if mode == "auto":
-            sparse = grid.n == 3 and cells.size <= self.sampled_share * grid.size
+            share = SAMPLED_SHARE.get(grid.n, 0.0) if self.sampled_share is None else self.sampled_share
+            sparse = cells.size <= share * grid.size
             mode = "sampled" if sparse else "grid"
         self.operator_ = mode
         if mode == "grid":
