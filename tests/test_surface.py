@@ -99,3 +99,34 @@ def test_surface_rule_removes_the_shrinkage_under_position_noise():
         m = simulate(random_start(load_scene("circle"), s), cfg, seed=s).metrics["estimates"]
         assert m["surface"]["area_error"] < 0.6 * m["contacts"]["area_error"], m
         assert m["surface"]["iou"] > m["contacts"]["iou"], m
+
+
+def test_noisy_level_moves_the_papers_level_set_and_leaves_the_loop_alone(monkeypatch):
+    """Noisy sweep on the triangle, three starts: :data:`~ergoprobe.explorer.NOISY_LEVEL`
+    changes only the reported estimate (the path is the same bit for bit), which is
+    ``{P >= 0.5}`` moved onto the contacts where the level through them is lower, and summed
+    over the starts it claims less free space than the level set through the contacts, whose
+    low level takes in pockets beside the object that the probe never sampled."""
+    from ergoprobe import explorer
+    from ergoprobe.sim import eval_grid_for, simulate_full
+
+    cfg = RunConfig(duration=15.0, noise=0.03, position_noise=0.02)
+    extra = np.zeros(2)
+    for s in (0, 1, 2):
+        scene = random_start(load_scene("triangle"), s)
+        res, ex = simulate_full(scene, cfg, seed=s)
+        g = eval_grid_for(scene.bounds, cfg)
+        est = ex.estimate(g)
+        monkeypatch.setattr(explorer, "NOISY_LEVEL", 0.0)
+        off, _ = simulate_full(scene, cfg, seed=s)
+        low = ex.estimate(g).mask
+        monkeypatch.undo()
+        np.testing.assert_array_equal(res.arrays["x"], off.arrays["x"])
+        assert est.level < explorer.NOISY_LEVEL  # the case the rule is for
+        counts = cell_counts(g, ex.surface_points)
+        moved = through_contacts(shape_mask(est.P, explorer.NOISY_LEVEL), counts, g, 0.035, 0.05)
+        seen = cell_counts(g, ex.training_set()[0])
+        np.testing.assert_array_equal(est.mask, ex._reported(moved, est.level, seen, g))
+        free = (scene.sdf(g.points) > 0).reshape(g.shape)
+        extra += [(est.mask & free).sum(), (low & free).sum()]
+    assert extra[0] < 0.9 * extra[1], extra  # this code: 0.79

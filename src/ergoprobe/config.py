@@ -278,6 +278,20 @@ class RunConfig:
         return float(np.hypot(jitter, self.sensing.drift))
 
     @property
+    def free_jitter(self) -> float:
+        """The independent position error the algorithm is told that is left in a free
+        reading: the jitter, reduced by the smoothing of a reading off the knots
+        (:func:`ergoprobe.smoothing.jitter_factor`). The drift is shared by neighbouring
+        readings and moves them together; this error blurs the posterior across a surface."""
+        jitter = self.sensing.known_jitter(self.position_noise)
+        h = self.smoothing_half
+        if h == 0:
+            return float(jitter)
+        from ergoprobe.smoothing import jitter_factor
+
+        return float(jitter * jitter_factor(h))
+
+    @property
     def position_sd(self) -> float:
         """Standard deviation of the position error the algorithm is told: ``position_noise``,
         the sensing table's jitter and drift (:meth:`SensingConfig.known_sd`)."""

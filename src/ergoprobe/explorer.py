@@ -95,6 +95,21 @@ TANGENT_PRIOR = 0.01
 #: ``{P >= 0.5}`` does not bulge into surface the probe has not touched, as a level lowered by
 #: the free readings beside the contacts does (docs/tuning.md).
 TANGENT_LEVEL = 0.5
+#: 2D, positions with an error (noise the algorithm is told, smoothed positions, an arm's
+#: unknown bias) that blurs the posterior little (:data:`NOISY_BLUR`): the estimate the
+#: surface rule moves onto the contacts is the level set at this posterior level where the
+#: level through the contacts is lower. Position noise scatters the contacts across the
+#: surface and the free readings beside them pull the posterior there down, so the level
+#: through the contacts sinks to the floor of :data:`~ergoprobe.estimate.base.LEVEL_RANGE`,
+#: where the kernel expansion's overshoot into unexplored pockets beside a solid reaches it
+#: (detached blobs, bulges over untouched sides); near a contact the move onto it decides
+#: whatever the level (docs/tuning.md).
+NOISY_LEVEL = 0.5
+#: :data:`NOISY_LEVEL` applies where the independent error left in a free reading
+#: (``RunConfig.free_jitter``) is at most this share of the kernel width: a larger one blurs
+#: the posterior so much that ``{P >= 0.5}`` lies deep inside the object, beyond the move onto
+#: the contacts (raw positions with a jitter of 0.02: 0.29 of the width; smoothed: 0.09).
+NOISY_BLUR = 0.15
 #: ``contact_level_width_3d > 0``: weight of the global contact level against the posterior at
 #: the surface contacts (:func:`~ergoprobe.estimate.base.through_contact_levels`), in contacts
 #: at zero distance: a tenth, so that within about a width of a contact its own level decides.
@@ -523,6 +538,13 @@ class Explorer:
         (``config.contact_level_width_3d > 0``): 3D and exact surface contacts."""
         return self.config.contact_level_width_3d > 0.0 and self.dim == 3 and self._exact_surface()
 
+    def _noisy_level_applies(self) -> bool:
+        """Whether the surface rule starts from ``{P >= NOISY_LEVEL}`` (:data:`NOISY_LEVEL`):
+        2D, positions with an error, and little of it independent from reading to reading."""
+        cfg = self.config
+        sharp = cfg.free_jitter <= NOISY_BLUR * cfg.svm.sigma_for(self.dim)
+        return self.dim == 2 and not self._exact_surface() and sharp
+
     def _tangent_width(self) -> float:
         """``config.tangent_width`` in 2D, ``config.tangent_width_3d`` in 3D."""
         return self.config.tangent_width if self.dim == 2 else self.config.tangent_width_3d
@@ -590,7 +612,8 @@ class Explorer:
                 width = self.config.contact_level_width_3d
                 mask = through_contact_levels(P, g, self.surface_points, width, level, LOCAL_PRIOR)
             else:
-                mask = self._onto_contacts(solid, counts, g)
+                mask = shape_mask(P, NOISY_LEVEL) if level < NOISY_LEVEL and self._noisy_level_applies() else solid
+                mask = self._onto_contacts(mask, counts, g)
         mask = self._reported(mask, level, seen, g)
         if self.probe_radius > 0:
             mask = erode(mask, g, self.probe_radius)
