@@ -130,3 +130,23 @@ def test_noisy_level_moves_the_papers_level_set_and_leaves_the_loop_alone(monkey
         free = (scene.sdf(g.points) > 0).reshape(g.shape)
         extra += [(est.mask & free).sum(), (low & free).sum()]
     assert extra[0] < 0.9 * extra[1], extra  # this code: 0.79
+
+
+@pytest.mark.parametrize(
+    ("changes", "applies"),
+    [
+        ({"noise": 0.03, "position_noise": 0.02}, True),  # smoothed: 0.006 left in a free reading
+        ({"noise": 0.03, "position_noise": 0.02, "position_smoothing": 0}, False),  # raw: 0.02
+        ({"sensing": "robot"}, True),  # a drift, shared along the path, and a jitter of 0.002
+        ({}, False),  # exact positions: the tangent-line step's own level
+    ],
+)
+def test_noisy_level_applies_where_the_error_blurs_the_posterior_little(changes, applies):
+    from ergoprobe.config import config_from_dict
+    from ergoprobe.explorer import NOISY_BLUR, Explorer
+
+    cfg = config_from_dict(changes)
+    ex = Explorer(np.array([[0.0, 1.0], [0.0, 1.0]]), cfg)
+    ex._surface.extend(np.array([[0.5, 0.5]]))  # one surface contact: the rule is about them
+    assert ex._noisy_level_applies() is applies
+    assert (cfg.free_jitter <= NOISY_BLUR * cfg.svm.sigma) is (applies or not changes)
