@@ -78,6 +78,10 @@ class Estimate:
 #: Largest move of the estimated boundary by one contact (``estimate_level = "surface"``), or
 #: three times the position error the algorithm is told if that is larger.
 SURFACE_CLIP = 0.05
+#: ``estimate_level = "surface"``: weight of the move far from every contact against the
+#: contacts' offsets (:func:`~ergoprobe.estimate.base.through_contacts`), in contacts at zero
+#: distance.
+SURFACE_PRIOR = 1.0
 #: ``estimate_level = "surface"``: far from the surface contacts the boundary moves outward
 #: by this many standard deviations of the position error the algorithm is told
 #: (``RunConfig.position_sd``): with position noise, free readings that delimit a surface
@@ -520,7 +524,7 @@ class Explorer:
         width = cfg.level_width or 0.5 * cfg.svm.sigma_for(self.dim)
         sd = cfg.smoothed_sd
         far = 0.0 if cfg.smoothing_half > 0 else FAR_SHIFT * sd
-        return through_contacts(solid, surface_counts, grid, width, max(SURFACE_CLIP, 3.0 * sd), far)
+        return through_contacts(solid, surface_counts, grid, width, max(SURFACE_CLIP, 3.0 * sd), far, SURFACE_PRIOR)
 
     def _exact_surface(self) -> bool:
         """Whether the surface contacts' positions are exact (no position error told, none
