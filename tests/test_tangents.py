@@ -58,8 +58,10 @@ def _dense(solid, grid, X, N, width, prior):
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-def test_neighbour_search_equals_the_dense_blend(dim):
-    """Cutting the sums at four widths changes no cell against summing every contact."""
+def test_neighbour_search_equals_the_dense_blend(dim, monkeypatch):
+    """Cutting the sums at four widths changes no cell against summing every contact, whether
+    the pairs are summed in one block of contacts or in several."""
+    from ergoprobe.estimate import base
     rng = np.random.default_rng(dim)
     grid = Grid.regular(np.array([[0.0, 1.0]] * dim), 60 if dim == 2 else 24)
     c, r = np.full(dim, 0.5), 0.25
@@ -69,8 +71,11 @@ def test_neighbour_search_equals_the_dense_blend(dim):
     X = c + r * N + rng.normal(0.0, 0.004, (80, dim))
     est = (np.linalg.norm(grid.points - c, axis=1) <= r + 0.03).reshape(grid.shape)
     for width in (0.01, 0.03):
-        fast = through_tangents(est, grid, X, N, width, 0.01)
-        np.testing.assert_array_equal(fast, _dense(est, grid, X, N, width, 0.01))
+        dense = _dense(est, grid, X, N, width, 0.01)
+        np.testing.assert_array_equal(through_tangents(est, grid, X, N, width, 0.01), dense)
+        monkeypatch.setattr(base, "PAIR_BLOCK", 7)  # 12 blocks, the last one short
+        np.testing.assert_array_equal(through_tangents(est, grid, X, N, width, 0.01), dense)
+        monkeypatch.undo()
     assert not np.array_equal(through_tangents(est, grid, X, N, 0.03, 0.01), est)
     assert true.any()
 

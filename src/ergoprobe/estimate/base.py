@@ -424,31 +424,53 @@ def through_tangents(
     numpy.ndarray
         ``grid.shape`` bool.
     """
-    from scipy.spatial import cKDTree
-
     if not solid.any() or len(points) == 0:
         return solid
     reach = 4.0 * width  # a contact's weight beyond is below exp(-16) of the prior's
-    # the cells within reach of a contact: candidates in the contacts' box, then every
-    # (contact, cell) pair closer than reach, found in C
+    # the cells within reach of a contact: candidates in the contacts' box, then the sums
+    # over every (contact, cell) pair closer than reach
     lo, hi = points.min(axis=0) - reach, points.max(axis=0) + reach
     cand = np.nonzero(np.all((grid.points >= lo) & (grid.points <= hi), axis=1))[0]
-    pairs = cKDTree(points).sparse_distance_matrix(cKDTree(grid.points[cand]), reach, output_type="ndarray")
-    if len(pairs) == 0:
+    num, den = _plane_sums(points, normals, grid.points[cand], reach, width)
+    near = np.flatnonzero(den > 0.0)
+    if near.size == 0:
         return solid
-    k = pairs["i"].astype(np.int64)
-    near, cell = np.unique(pairs["j"], return_inverse=True)
     idx = cand[near]
-    d = grid.points[idx][cell] - points[k]
-    w = np.exp(-(pairs["v"] ** 2) / width**2)
-    plane = np.einsum("ij,ij->i", d, normals[k])  # (x - x_k) . n_k
-    num = np.bincount(cell, w * plane, minlength=len(idx))
-    den = np.bincount(cell, w, minlength=len(idx))
     sd = clipped_distance(solid, grid, idx, reach)
-    f = (num + prior * sd) / (den + prior)
+    f = (num[near] + prior * sd) / (den[near] + prior)
     out = solid.reshape(-1).copy()
     out[idx] = f <= 0.0
     return _overlapping(shape_mask(out.reshape(grid.shape).astype(float), 0.5), solid)
+
+
+#: Contacts per block of :func:`_plane_sums`: a block's (contact, cell) pairs, about 800 a
+#: contact on the 200 x 200 evaluation grid, then take some 40 MB, whatever the run's length.
+PAIR_BLOCK = 2048
+
+
+def _plane_sums(points: Points, normals: Points, cells: Points, reach: float, width: float) -> tuple[Array, Array]:
+    """``sum_k w_k(x) (x - x_k) . n_k`` and ``sum_k w_k(x)`` ``(len(cells),)`` at the cell centres
+    ``cells`` ``(c, n)`` over the contacts ``points`` ``(m, n)`` closer than ``reach``.
+
+    The (contact, cell) pairs are found in C and summed a block of :data:`PAIR_BLOCK` contacts
+    at a time: all of them at once would take memory in proportion to the run's contacts (an
+    hour of the square: about 23,000 contacts, 18 million pairs, half a gigabyte).
+    """
+    from scipy.spatial import cKDTree
+
+    num, den = np.zeros(len(cells)), np.zeros(len(cells))
+    tree = cKDTree(cells)
+    for start in range(0, len(points), PAIR_BLOCK):
+        X, N = points[start : start + PAIR_BLOCK], normals[start : start + PAIR_BLOCK]
+        pairs = cKDTree(X).sparse_distance_matrix(tree, reach, output_type="ndarray")
+        if len(pairs) == 0:
+            continue
+        k, j = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+        w = np.exp(-(pairs["v"] ** 2) / width**2)
+        plane = np.einsum("ij,ij->i", cells[j] - X[k], N[k])  # (x - x_k) . n_k
+        num += np.bincount(j, w * plane, minlength=len(cells))
+        den += np.bincount(j, w, minlength=len(cells))
+    return num, den
 
 
 def through_contact_levels(
