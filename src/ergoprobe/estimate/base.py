@@ -444,8 +444,9 @@ def through_tangents(
 
 
 #: Contacts per block of :func:`_plane_sums`: a block's (contact, cell) pairs, about 800 a
-#: contact on the 200 x 200 evaluation grid, then take some 40 MB, whatever the run's length.
-PAIR_BLOCK = 2048
+#: contact on the 200 x 200 evaluation grid, and their temporaries then take some 25 MB,
+#: whatever the run's length.
+PAIR_BLOCK = 512
 
 
 def _plane_sums(points: Points, normals: Points, cells: Points, reach: float, width: float) -> tuple[Array, Array]:
