@@ -29,13 +29,14 @@ WHY = {
         "scattered into it; smoothing the positions along the path leaves a third of the noise on free readings and "
         "0.6 of it at contacts, and single starts range from under 1 % to over 40 % "
         "(bulges, missed parts, a false blob), so the median of 10 starts moves by several percent with any change "
-        "of the loop (docs/tuning.md); the triangle's corners, touched at a graze, are where it misses most "
-        "(docs/estimation.md). The paper's numbers are one run each on the real robot"
+        "of the loop (docs/tuning.md); the triangle's corners, touched at a graze, are where it misses most, and "
+        "the circle's boundary ends about one evaluation cell inside the surface (docs/estimation.md). The "
+        "paper's numbers are one run each on the real robot"
     ),
     "robot": (
         "loop differs: under --sensing robot the error is mostly the slow drift, shared by free readings and contacts "
-        "close in time, so the level set recedes less than under independent noise and the surface rule's shift of "
-        "1.5 position_sd overshoots (docs/estimation.md); the arm itself meets the paper (claims of baxter). The "
+        "close in time, which moves a whole stretch of the boundary at once: single starts range from about 1 % to "
+        "15 %, misses and bulges both (docs/estimation.md); the arm itself meets the paper (claims of baxter). The "
         "paper's numbers are one run each on the real robot"
     ),
 }

@@ -52,10 +52,10 @@ R_MIN = 0.5
 #: Why the corner claim fails (measured on the full run; docs/experiments.md).
 CORNER_WHY = (
     "loop differs: the paper explains its high corners by corners 'not previously searched'; our probe searches "
-    "them (the ratio is 0.85 at 1 s and 0.12-0.37 from 2 to 20 s on the figure run), and an SVM posterior fitted "
-    "to evenly spread samples of the known square is lower outside the corners than outside the edges "
-    "(0.07-0.46: the kernel rounds the corners). The paper's target and level 0.5 "
-    "(examples/paper-settings.yaml) do not change it: 0.77 on the figure run, median 0.37 over 10 starts"
+    "them, and an SVM posterior fitted to evenly spread samples of the known square is lower outside the corners "
+    "than outside the edges (0.07-0.46: the kernel rounds the corners). The ratio of the one figure run moves with "
+    "every change of the loop, above and below 1 (docs/experiments.md); the paper's target and level 0.5 "
+    "(examples/paper-settings.yaml) gave a median of 0.37 over 10 starts"
 )
 
 
