@@ -269,27 +269,28 @@ class RunConfig:
         surface contact, which the rules it sets are about (a blocked reading, a knot of the
         fit: :func:`ergoprobe.smoothing.jitter_factor`); the drift is shared by neighbouring
         readings and stays."""
-        h = self.smoothing_half
-        if h == 0:
+        if self.smoothing_half == 0:
             return self.position_sd
-        from ergoprobe.smoothing import jitter_factor
-
-        jitter = self.sensing.known_jitter(self.position_noise) * jitter_factor(h, knot=True)
-        return float(np.hypot(jitter, self.sensing.drift))
+        return float(np.hypot(self._smoothed_jitter(knot=True), self.sensing.drift))
 
     @property
     def free_jitter(self) -> float:
         """The independent position error the algorithm is told that is left in a free
-        reading: the jitter, reduced by the smoothing of a reading off the knots
-        (:func:`ergoprobe.smoothing.jitter_factor`). The drift is shared by neighbouring
-        readings and moves them together; this error blurs the posterior across a surface."""
+        reading: the jitter, reduced by the smoothing of a reading off the knots. The drift is
+        shared by neighbouring readings and moves them together; this error blurs the
+        posterior across a surface."""
+        return self._smoothed_jitter(knot=False)
+
+    def _smoothed_jitter(self, knot: bool) -> float:
+        """The told jitter left after the smoothing at a blocked reading (``knot``) or off the
+        knots (:func:`ergoprobe.smoothing.jitter_factor`); the jitter itself without smoothing."""
         jitter = self.sensing.known_jitter(self.position_noise)
         h = self.smoothing_half
         if h == 0:
             return float(jitter)
         from ergoprobe.smoothing import jitter_factor
 
-        return float(jitter * jitter_factor(h))
+        return float(jitter * jitter_factor(h, knot=knot))
 
     @property
     def position_sd(self) -> float:

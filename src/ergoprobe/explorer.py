@@ -128,6 +128,13 @@ def level_mode(config: RunConfig, estimator: Estimator) -> str | float:
     return config.estimate_level
 
 
+def level_set_at_least(proba: GridValues, solid: np.ndarray, level: float, floor: float) -> np.ndarray:
+    """The solid the surface rule moves onto the contacts: the level set of ``proba`` at
+    ``floor`` where the run's ``level`` is lower (:data:`TANGENT_LEVEL`, :data:`NOISY_LEVEL`),
+    else ``solid``, the level set at ``level`` (both ``grid.shape``)."""
+    return shape_mask(proba, floor) if level < floor else solid
+
+
 def erode(mask: np.ndarray, grid: Grid, radius: float) -> np.ndarray:
     """``mask`` ``grid.shape`` without the cells within ``radius`` of its outside: the
     objects from their configuration-space obstacles for a tip of that radius.
@@ -610,14 +617,14 @@ class Explorer:
         mask = solid
         if (self.mode if mode is None else mode) == "surface":
             if self._tangents_apply():
-                mask = shape_mask(P, TANGENT_LEVEL) if level < TANGENT_LEVEL else solid
-                mask = self._onto_tangents(self._onto_contacts(mask, counts, g), g)
+                mask = self._onto_contacts(level_set_at_least(P, solid, level, TANGENT_LEVEL), counts, g)
+                mask = self._onto_tangents(mask, g)
             elif self._local_levels_apply():
                 width = self.config.contact_level_width_3d
                 mask = through_contact_levels(P, g, self.surface_points, width, level, LOCAL_PRIOR)
             else:
-                mask = shape_mask(P, NOISY_LEVEL) if level < NOISY_LEVEL and self._noisy_level_applies() else solid
-                mask = self._onto_contacts(mask, counts, g)
+                floor = NOISY_LEVEL if self._noisy_level_applies() else 0.0
+                mask = self._onto_contacts(level_set_at_least(P, solid, level, floor), counts, g)
         mask = self._reported(mask, level, seen, g)
         if self.probe_radius > 0:
             mask = erode(mask, g, self.probe_radius)
