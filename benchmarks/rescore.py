@@ -6,9 +6,9 @@ this simulates the runs of ``benchmarks/quality.py`` (same names, starts and see
 keeps each run's final :class:`~ergoprobe.explorer.Explorer` (pickled under ``--out``), and
 scores each ``--rule NAME JSON`` on them. A rule sets reporting constants of
 :mod:`ergoprobe.explorer` (``FAR_SHIFT``, ``SURFACE_CLIP``, ``TANGENT_LEVEL``,
-``TANGENT_PRIOR``, ``LOCAL_PRIOR``, ``NOISY_LEVEL``, ``NOISY_BLUR``, ``SURFACE_PRIOR``),
-reporting keys of the run configuration (``level_width``, ``tangent_width``, ...) and the
-level rule (``mode``: ``"surface"``, ``"contacts"`` or a level):
+``TANGENT_PRIOR``, ``LOCAL_PRIOR``, ``NOISY_LEVEL``, ``NOISY_BLUR``, ``SURFACE_PRIOR``,
+``SMOOTHED_FAR_SHIFT``, ``PIECE_REACH``), reporting keys of the run configuration
+(``level_width``, ``tangent_width``, ...) and the level rule (``mode``: ``"surface"``, ``"contacts"`` or a level):
 
     python benchmarks/rescore.py --shapes paper,held-out --rule default '{}' \\
         --rule contact-level '{"TANGENT_LEVEL": 0}' --jobs 2
@@ -49,6 +49,8 @@ CONSTANTS = (
     "NOISY_LEVEL",
     "NOISY_BLUR",
     "SURFACE_PRIOR",
+    "SMOOTHED_FAR_SHIFT",
+    "PIECE_REACH",
 )
 #: The run configuration keys a rule may set, for the same reason.
 CONFIG_KEYS = ("level_width", "tangent_width", "tangent_width_3d", "contact_level_width_3d")

@@ -7,6 +7,7 @@ import pytest
 
 from ergoprobe.config import RunConfig
 from ergoprobe.estimate.base import shape_mask, signed_distance, smooth_sum, through_contacts
+from ergoprobe.estimate.pieces import without_unsupported_pieces
 from ergoprobe.explorer import cell_counts
 from ergoprobe.grid import Grid
 from ergoprobe.sim import simulate
@@ -104,7 +105,9 @@ def test_surface_rule_removes_the_shrinkage_under_position_noise():
 def test_noisy_level_moves_the_papers_level_set_and_leaves_the_loop_alone(monkeypatch):
     """Noisy sweep on the triangle, three starts: :data:`~ergoprobe.explorer.NOISY_LEVEL`
     changes only the reported estimate (the path is the same bit for bit), which is
-    ``{P >= 0.5}`` moved onto the contacts where the level through them is lower, and summed
+    ``{P >= 0.5}`` moved onto the contacts where the level through them is lower (and out by
+    :data:`~ergoprobe.explorer.SMOOTHED_FAR_SHIFT` far from them, without the pieces no
+    contact supports), and summed
     over the starts it claims less free space than the level set through the contacts, whose
     low level takes in pockets beside the object that the probe never sampled."""
     from ergoprobe import explorer
@@ -124,7 +127,9 @@ def test_noisy_level_moves_the_papers_level_set_and_leaves_the_loop_alone(monkey
         np.testing.assert_array_equal(res.arrays["x"], off.arrays["x"])
         assert est.level < explorer.NOISY_LEVEL  # the case the rule is for
         counts = cell_counts(g, ex.surface_points)
-        moved = through_contacts(shape_mask(est.P, explorer.NOISY_LEVEL), counts, g, 0.035, 0.05)
+        far = explorer.SMOOTHED_FAR_SHIFT * cfg.smoothed_sd
+        moved = through_contacts(shape_mask(est.P, explorer.NOISY_LEVEL), counts, g, 0.035, 0.05, far)
+        moved = without_unsupported_pieces(moved, g, ex.surface_points, explorer.PIECE_REACH * cfg.svm.sigma)
         seen = cell_counts(g, ex.training_set()[0])
         np.testing.assert_array_equal(est.mask, ex._reported(moved, est.level, seen, g))
         free = (scene.sdf(g.points) > 0).reshape(g.shape)

@@ -38,6 +38,7 @@ from ergoprobe.estimate.base import (
     through_tangents,
     within_reach,
 )
+from ergoprobe.estimate.pieces import without_unsupported_pieces
 from ergoprobe.estimate.target import ContactDensity, posterior_target
 from ergoprobe.grid import Grid, as_bounds
 from ergoprobe.registry import CONTROLLERS, ESTIMATORS
@@ -85,10 +86,17 @@ SURFACE_PRIOR = 1.0
 #: ``estimate_level = "surface"``: far from the surface contacts the boundary moves outward
 #: by this many standard deviations of the position error the algorithm is told
 #: (``RunConfig.position_sd``): with position noise, free readings that delimit a surface
-#: lie inside it as often as outside, and the posterior's boundary recedes behind them. Not on
-#: smoothed positions (``RunConfig.smoothing_half > 0``), whose residual error is not independent.
-#: Measured on the noisy sweep's circle, square and triangle (docs/estimation.md).
+#: lie inside it as often as outside, and the posterior's boundary recedes behind them. On
+#: smoothed positions (``RunConfig.smoothing_half > 0``), whose residual error is not
+#: independent, :data:`SMOOTHED_FAR_SHIFT` instead. Measured on the noisy sweep's circle,
+#: square and triangle (docs/estimation.md).
 FAR_SHIFT = 1.5
+#: :data:`FAR_SHIFT` on positions smoothed along the path where :data:`NOISY_LEVEL` applies:
+#: their residual error moves neighbouring free readings together, so fewer of those that
+#: delimit a surface fall inside it than on raw positions, but the innermost of the many
+#: passes beside a surface still does, and ``{P >= NOISY_LEVEL}`` recedes behind it
+#: (docs/tuning.md).
+SMOOTHED_FAR_SHIFT = 1.0
 #: ``tangent_width > 0``: weight of the estimate's own boundary against the surface contacts'
 #: tangent lines (:func:`~ergoprobe.estimate.base.through_tangents`), in contacts at zero
 #: distance: a hundredth, so that within about two widths of a contact its line decides.
@@ -114,6 +122,12 @@ NOISY_LEVEL = 0.5
 #: the posterior so much that ``{P >= 0.5}`` lies deep inside the object, beyond the move onto
 #: the contacts (raw positions with a jitter of 0.02: 0.29 of the width; smoothed: 0.09).
 NOISY_BLUR = 0.15
+#: Where :data:`NOISY_LEVEL` applies, a detached piece of the reported solid is kept only if
+#: it holds a surface contact farther than this many kernel widths from every other piece
+#: (:func:`~ergoprobe.estimate.pieces.without_unsupported_pieces`): the kernel expansion of
+#: one object's scattered contacts grows blobs into the unexplored pockets beside it; a
+#: second object is touched on its own surface. 0 keeps every piece.
+PIECE_REACH = 1.0
 #: ``contact_level_width_3d > 0``: weight of the global contact level against the posterior at
 #: the surface contacts (:func:`~ergoprobe.estimate.base.through_contact_levels`), in contacts
 #: at zero distance: a tenth, so that within about a width of a contact its own level decides.
@@ -523,15 +537,36 @@ class Explorer:
 
     def _onto_contacts(self, solid: np.ndarray, surface_counts: Array, grid: Grid) -> np.ndarray:
         """``estimate_level = "surface"``: the solid moved onto the surface contacts
-        (:func:`~ergoprobe.estimate.base.through_contacts`). Far from them it moves out by
-        :data:`FAR_SHIFT` times the position error, except on positions smoothed along the
-        path: their residual error is shared by neighbouring readings and moves the free
-        readings near a surface together instead of mixing them across it (docs/tuning.md)."""
+        (:func:`~ergoprobe.estimate.base.through_contacts`). Far from them it moves out by a
+        multiple of the position error (:meth:`_far`)."""
         cfg = self.config
         width = cfg.level_width or 0.5 * cfg.svm.sigma_for(self.dim)
-        sd = cfg.smoothed_sd
-        far = 0.0 if cfg.smoothing_half > 0 else FAR_SHIFT * sd
-        return through_contacts(solid, surface_counts, grid, width, max(SURFACE_CLIP, 3.0 * sd), far, SURFACE_PRIOR)
+        clip = max(SURFACE_CLIP, 3.0 * cfg.smoothed_sd)
+        return through_contacts(solid, surface_counts, grid, width, clip, self._far(), SURFACE_PRIOR)
+
+    def _far(self) -> float:
+        """The move of the boundary far from every surface contact, workspace units:
+        :data:`FAR_SHIFT` times the position error on raw positions; on positions smoothed
+        along the path, whose residual error neighbouring readings share, the smaller
+        :data:`SMOOTHED_FAR_SHIFT` where :data:`NOISY_LEVEL` applies, else none (docs/tuning.md)."""
+        cfg = self.config
+        if cfg.smoothing_half == 0:
+            return FAR_SHIFT * cfg.smoothed_sd
+        return SMOOTHED_FAR_SHIFT * cfg.smoothed_sd if self._noisy_level_applies() else 0.0
+
+    def _onto_noisy_contacts(
+        self, proba: GridValues, solid: np.ndarray, level: float, counts: Array, grid: Grid
+    ) -> np.ndarray:
+        """The surface rule on positions with an error: the solid (at :data:`NOISY_LEVEL` where
+        that applies) moved onto the contacts, without the pieces none of them supports there
+        (:data:`PIECE_REACH`)."""
+        if not self._noisy_level_applies():
+            return self._onto_contacts(solid, counts, grid)
+        mask = self._onto_contacts(level_set_at_least(proba, solid, level, NOISY_LEVEL), counts, grid)
+        if PIECE_REACH <= 0.0:
+            return mask
+        reach = PIECE_REACH * self.config.svm.sigma_for(self.dim)
+        return without_unsupported_pieces(mask, grid, self.surface_points, reach)
 
     def _exact_surface(self) -> bool:
         """Whether the surface contacts' positions are exact (no position error told, none
@@ -623,8 +658,7 @@ class Explorer:
                 width = self.config.contact_level_width_3d
                 mask = through_contact_levels(P, g, self.surface_points, width, level, LOCAL_PRIOR)
             else:
-                floor = NOISY_LEVEL if self._noisy_level_applies() else 0.0
-                mask = self._onto_contacts(level_set_at_least(P, solid, level, floor), counts, g)
+                mask = self._onto_noisy_contacts(P, solid, level, counts, g)
         mask = self._reported(mask, level, seen, g)
         if self.probe_radius > 0:
             mask = erode(mask, g, self.probe_radius)

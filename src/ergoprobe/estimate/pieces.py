@@ -1,0 +1,70 @@
+"""Detached pieces of an estimated solid that no surface contact of their own supports.
+
+A kernel estimator trained on noisy readings puts positive mass about a kernel width
+around each contact. Where the probe has not been (a pocket between an object and the
+path's next loop) nothing free cancels it, and the posterior's level set grows a detached
+blob beside the object, holding a few of that object's own contacts, scattered outward by
+the position error. A real second object is touched on its own surface, farther than the
+kernel's reach from any other piece. :func:`without_unsupported_pieces` keeps the pieces
+that hold such a contact. Depends on numpy, scipy and :mod:`ergoprobe.grid`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import label
+from scipy.spatial import cKDTree
+
+from ergoprobe._types import Points
+from ergoprobe.grid import Grid
+
+
+def without_unsupported_pieces(mask: np.ndarray, grid: Grid, points: Points, reach: float) -> np.ndarray:
+    """``mask`` without its connected pieces that hold no surface contact of their own.
+
+    Each contact belongs to the piece whose nearest cell is nearest to it. A piece is
+    supported by a contact of its own that lies farther than ``reach`` from every other
+    kept piece; the pieces are judged from the smallest up, so that of two blobs beside an
+    object the second is judged without the first. The largest piece is always kept.
+
+    Parameters
+    ----------
+    mask
+        ``grid.shape`` bool estimated solid.
+    grid
+        Its grid.
+    points
+        ``(m, n)`` surface contacts (readings taken while the motion was blocked).
+    reach
+        Workspace units: how far from a piece its own contacts may lie and still be
+        explained by it (the estimator's kernel width).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``grid.shape`` bool: ``mask`` with whole pieces removed, never a cell added.
+    """
+    parts, count = label(mask)
+    if count <= 1:
+        return mask
+    cells = grid.points[parts.reshape(-1) > 0]
+    owner_of_cell = parts.reshape(-1)[parts.reshape(-1) > 0]
+    X = np.asarray(points, dtype=float).reshape(-1, grid.n)
+    dist = _piece_distances(cells, owner_of_cell, count, X)  # (count, m)
+    owner = np.argmin(dist, axis=0) if len(X) else np.zeros(0, dtype=int)
+    sizes = np.bincount(owner_of_cell, minlength=count + 1)[1:]
+    kept = np.ones(count, dtype=bool)
+    for i in np.argsort(sizes, kind="stable")[:-1]:  # the largest stays
+        others = np.delete(np.where(kept[:, None], dist, np.inf), i, axis=0)
+        own = owner == i
+        kept[i] = bool((others[:, own].min(axis=0) > reach).any()) if own.any() else False
+    return np.concatenate([[False], kept])[parts]
+
+
+def _piece_distances(cells: Points, owner: np.ndarray, count: int, X: Points) -> np.ndarray:
+    """``(count, m)`` distance from each of the ``m`` contacts ``X`` to the nearest cell centre
+    of each piece ``1..count`` (``cells`` ``(k, n)``, their pieces ``owner`` ``(k,)``)."""
+    out = np.empty((count, len(X)))
+    for j in range(count):
+        out[j] = cKDTree(cells[owner == j + 1]).query(X)[0] if len(X) else 0.0
+    return out

@@ -1,0 +1,99 @@
+"""Detached pieces without a surface contact of their own (``ergoprobe.estimate.pieces``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.ndimage import label
+
+from ergoprobe.estimate.pieces import without_unsupported_pieces
+from ergoprobe.grid import Grid
+
+G = Grid.regular(np.array([[0.0, 1.0], [0.0, 1.0]]), 200)
+XY = G.points.reshape((*G.shape, 2))
+REACH = 0.07
+
+
+def _disc(c: tuple[float, float], r: float) -> np.ndarray:
+    return np.linalg.norm(XY - np.array(c), axis=-1) <= r
+
+
+def _on_circle(c: tuple[float, float], r: float, angles: np.ndarray) -> np.ndarray:
+    return np.stack([c[0] + r * np.cos(angles), c[1] + r * np.sin(angles)], 1)
+
+
+BODY = ((0.5, 0.5), 0.15)
+BLOB = ((0.5, 0.73), 0.04)  # 0.04 beyond the body, radius 0.04: a detached piece
+RING = _on_circle(*BODY, np.linspace(0, 2 * np.pi, 40, endpoint=False))
+
+
+def test_a_blob_whose_contacts_the_body_explains_goes():
+    inner_side = _on_circle(BLOB[0], 0.03, np.array([-2.0, -1.57, -1.1]))  # toward the body
+    mask = _disc(*BODY) | _disc(*BLOB)
+    out = without_unsupported_pieces(mask, G, np.vstack([RING, inner_side]), REACH)
+    np.testing.assert_array_equal(out, _disc(*BODY))
+
+
+def test_a_blob_with_a_contact_beyond_reach_stays():
+    far_side = _on_circle(BLOB[0], 0.035, np.array([1.57]))  # 0.115 beyond the body's surface
+    mask = _disc(*BODY) | _disc(*BLOB)
+    np.testing.assert_array_equal(without_unsupported_pieces(mask, G, np.vstack([RING, far_side]), REACH), mask)
+    # the same contact is explained by the body once the reach is longer than its distance
+    np.testing.assert_array_equal(without_unsupported_pieces(mask, G, np.vstack([RING, far_side]), 0.13), _disc(*BODY))
+
+
+def test_a_piece_without_contacts_goes_and_two_touched_objects_stay():
+    a, b = ((0.25, 0.3), 0.1), ((0.72, 0.7), 0.12)
+    ring_a = _on_circle(*a, np.linspace(0, 6, 12))
+    ring_b = _on_circle(*b, np.linspace(0, 6, 12))
+    mask = _disc(*a) | _disc(*b)
+    np.testing.assert_array_equal(without_unsupported_pieces(mask, G, np.vstack([ring_a, ring_b]), REACH), mask)
+    np.testing.assert_array_equal(without_unsupported_pieces(mask, G, ring_b, REACH), _disc(*b))
+    # one piece, or no contact at all: the largest piece stays whatever the contacts
+    np.testing.assert_array_equal(without_unsupported_pieces(_disc(*a), G, ring_b, REACH), _disc(*a))
+    np.testing.assert_array_equal(without_unsupported_pieces(mask, G, np.zeros((0, 2)), REACH), _disc(*b))
+
+
+def test_the_second_of_two_blobs_is_judged_without_the_first():
+    """A small blob explained only by a larger blob, which the body explains: both go."""
+    blob2 = ((0.5, 0.83), 0.03)  # beyond BLOB, 0.025 apart
+    mask = _disc(*BODY) | _disc(*BLOB) | _disc(*blob2)
+    down = np.array([-1.57])
+    contacts = np.vstack([RING, _on_circle(BLOB[0], 0.03, down), _on_circle(blob2[0], 0.02, down)])
+    assert (np.linalg.norm(contacts[-1] - np.array(BODY[0])) - BODY[1]) > REACH  # the body does not explain it
+    np.testing.assert_array_equal(without_unsupported_pieces(mask, G, contacts, REACH), _disc(*BODY))
+
+
+def _reference(mask: np.ndarray, points: np.ndarray, reach: float) -> np.ndarray:
+    """The rule written out: brute-force distances to every cell of every piece, a contact at a time."""
+    parts, n = label(mask)
+    if n <= 1:
+        return mask
+    dist = np.array([[np.min(np.linalg.norm(XY[parts == j] - p, axis=1)) for p in points] for j in range(1, n + 1)])
+    dist = dist.reshape(n, len(points))
+    sizes = np.array([(parts == j).sum() for j in range(1, n + 1)])
+    kept = np.ones(n, dtype=bool)
+    owner = dist.argmin(axis=0) if len(points) else np.zeros(0, dtype=int)
+    for i in np.argsort(sizes, kind="stable")[:-1]:
+        ok = False
+        for k in np.flatnonzero(owner == i):
+            others = [dist[j, k] for j in range(n) if j != i and kept[j]]
+            ok = ok or all(d > reach for d in others)
+        kept[i] = ok
+    keep = np.concatenate([[False], kept])
+    return keep[parts]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_pieces_agree_with_the_rule_written_out(seed):
+    rng = np.random.default_rng(seed)
+    mask = np.zeros(G.shape, dtype=bool)
+    for _ in range(rng.integers(2, 6)):
+        mask |= _disc(tuple(rng.uniform(0.15, 0.85, 2)), rng.uniform(0.02, 0.1))
+    points = rng.uniform(0.05, 0.95, (rng.integers(0, 12), 2))
+    out = without_unsupported_pieces(mask, G, points, REACH)
+    np.testing.assert_array_equal(out, _reference(mask, points, REACH))
+    assert not (out & ~mask).any()  # never a cell added
+    parts, _ = label(mask)
+    for j in np.unique(parts[out]):
+        assert out[parts == j].all()  # whole pieces only
