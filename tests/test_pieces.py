@@ -97,3 +97,28 @@ def test_random_pieces_agree_with_the_rule_written_out(seed):
     parts, _ = label(mask)
     for j in np.unique(parts[out]):
         assert out[parts == j].all()  # whole pieces only
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_every_touched_object_of_a_noisy_run_keeps_its_piece(seed):
+    """``multi`` under the noisy sweep (3 % flips, position noise 0.02): each object the probe
+    touched (three surface contacts within 0.03 of it, judged on the truth here only) still
+    has estimate on it after the pieces without a contact of their own are dropped."""
+    from ergoprobe.config import RunConfig
+    from ergoprobe.explorer import PIECE_REACH
+    from ergoprobe.sim import eval_grid_for, simulate_full
+    from ergoprobe.world.scene import load_scene, random_start
+
+    assert PIECE_REACH > 0  # the rule is on
+    scene = random_start(load_scene("multi"), seed)
+    cfg = RunConfig(duration=20.0, noise=0.03, position_noise=0.02)
+    _, ex = simulate_full(scene, cfg, seed=seed)
+    grid = eval_grid_for(scene.bounds, cfg)
+    mask = ex.estimate(grid).mask
+    touched = 0
+    for obj in scene.objects:
+        if (np.abs(obj.sdf(ex.surface_points)) < 0.03).sum() >= 3:
+            touched += 1
+            inside = (obj.sdf(grid.points) <= 0).reshape(grid.shape)
+            assert (mask & inside).sum() > 0.5 * inside.sum(), obj
+    assert touched >= 2  # the case the test is for: more than one object
