@@ -7,8 +7,9 @@ keeps each run's final :class:`~ergoprobe.explorer.Explorer` (pickled under ``--
 scores each ``--rule NAME JSON`` on them. A rule sets reporting constants of
 :mod:`ergoprobe.explorer` (``FAR_SHIFT``, ``SURFACE_CLIP``, ``TANGENT_LEVEL``,
 ``TANGENT_PRIOR``, ``LOCAL_PRIOR``, ``NOISY_LEVEL``, ``NOISY_BLUR``, ``SURFACE_PRIOR``,
-``SMOOTHED_FAR_SHIFT``, ``PIECE_REACH``), reporting keys of the run configuration
-(``level_width``, ``tangent_width``, ...) and the level rule (``mode``: ``"surface"``, ``"contacts"`` or a level):
+``SMOOTHED_FAR_SHIFT``, ``PIECE_REACH``, ``UNVISITED_CLOSING``, ``UNVISITED_CLEARANCE``),
+reporting keys of the run configuration (``level_width``, ``tangent_width``, ...) and the
+level rule (``mode``: ``"surface"``, ``"contacts"`` or a level):
 
     python benchmarks/rescore.py --shapes paper,held-out --rule default '{}' \\
         --rule contact-level '{"TANGENT_LEVEL": 0}' --jobs 2
@@ -51,6 +52,8 @@ CONSTANTS = (
     "SURFACE_PRIOR",
     "SMOOTHED_FAR_SHIFT",
     "PIECE_REACH",
+    "UNVISITED_CLOSING",
+    "UNVISITED_CLEARANCE",
 )
 #: The run configuration keys a rule may set, for the same reason.
 CONFIG_KEYS = ("level_width", "tangent_width", "tangent_width_3d", "contact_level_width_3d")

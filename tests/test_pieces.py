@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.ndimage import label
 
-from ergoprobe.estimate.pieces import without_unsupported_pieces
+from ergoprobe.estimate.pieces import closed_where_unvisited, without_unsupported_pieces
 from ergoprobe.grid import Grid
 
 G = Grid.regular(np.array([[0.0, 1.0], [0.0, 1.0]]), 200)
@@ -122,3 +122,43 @@ def test_every_touched_object_of_a_noisy_run_keeps_its_piece(seed):
             inside = (obj.sdf(grid.points) <= 0).reshape(grid.shape)
             assert (mask & inside).sum() > 0.5 * inside.sum(), obj
     assert touched >= 2  # the case the test is for: more than one object
+
+
+def _channel(x0: float, x1: float, half: float) -> np.ndarray:
+    """Cells of a horizontal channel ``x0 <= x <= x1``, ``|y - 0.5| <= half``."""
+    return (XY[..., 0] >= x0) & (XY[..., 0] <= x1) & (np.abs(XY[..., 1] - 0.5) <= half)
+
+
+def _free_counts(points: np.ndarray) -> np.ndarray:
+    from ergoprobe.explorer import cell_counts
+
+    return cell_counts(G, points.reshape(-1, 2))
+
+
+def test_a_channel_no_free_reading_entered_is_closed():
+    body = _disc(*BODY)
+    carved = body & ~_channel(0.5, 0.7, 0.015)  # 0.03 wide, from the centre out of the right side
+    outside = _on_circle(BODY[0], 0.25, np.linspace(0, 2 * np.pi, 200, endpoint=False))  # the path, away
+    out = closed_where_unvisited(carved, G, _free_counts(outside), 0.03, 0.02)
+    assert not (out & ~body).any()  # a disc is its own closing
+    # all but the mouth's outermost cells, where a disk outside the disc reaches in
+    assert (body & ~out).sum() <= 8 < (body & ~carved).sum() // 10
+
+
+def test_a_channel_the_probe_entered_stays_open():
+    carved = _disc(*BODY) & ~_channel(0.5, 0.7, 0.015)
+    inside = np.stack([np.linspace(0.505, 0.7, 40), np.full(40, 0.5)], 1)  # free readings along it
+    out = closed_where_unvisited(carved, G, _free_counts(inside), 0.03, 0.02)
+    np.testing.assert_array_equal(out[_channel(0.5, 0.6, 0.01)], False)
+    assert not (out & ~carved & _channel(0.0, 0.66, 0.015)).any()  # nothing inside the object added
+
+
+def test_a_notch_wider_than_the_disk_stays_and_nothing_is_removed():
+    notched = _disc(*BODY) & ~_channel(0.5, 0.7, 0.045)  # 0.09 wide, more than the disk's 0.06
+    out = closed_where_unvisited(notched, G, np.zeros(G.size), 0.03, 0.02)
+    assert not (notched & ~out).any()  # never a cell removed
+    # only the notch's four concave corners, each rounded by the disk: r^2 (1 - pi / 4) apiece
+    assert (out & ~notched).sum() * G.cell_volume < 4 * 1.5 * 0.03**2 * (1 - np.pi / 4)
+    # a square is its own closing: the corners of a convex solid are not rounded off
+    sq = (np.abs(XY - 0.5) <= 0.15).all(axis=-1)
+    np.testing.assert_array_equal(closed_where_unvisited(sq, G, np.zeros(G.size), 0.03, 0.02), sq)

@@ -7,7 +7,7 @@ import pytest
 
 from ergoprobe.config import RunConfig
 from ergoprobe.estimate.base import shape_mask, signed_distance, smooth_sum, through_contacts
-from ergoprobe.estimate.pieces import without_unsupported_pieces
+from ergoprobe.estimate.pieces import closed_where_unvisited, without_unsupported_pieces
 from ergoprobe.explorer import cell_counts
 from ergoprobe.grid import Grid
 from ergoprobe.sim import simulate
@@ -107,7 +107,7 @@ def test_noisy_level_moves_the_papers_level_set_and_leaves_the_loop_alone(monkey
     changes only the reported estimate (the path is the same bit for bit), which is
     ``{P >= 0.5}`` moved onto the contacts where the level through them is lower (and out by
     :data:`~ergoprobe.explorer.SMOOTHED_FAR_SHIFT` far from them, without the pieces no
-    contact supports), and summed
+    contact supports, closed where no free reading came), and summed
     over the starts it claims less free space than the level set through the contacts, whose
     low level takes in pockets beside the object that the probe never sampled."""
     from ergoprobe import explorer
@@ -130,6 +130,9 @@ def test_noisy_level_moves_the_papers_level_set_and_leaves_the_loop_alone(monkey
         far = explorer.SMOOTHED_FAR_SHIFT * cfg.smoothed_sd
         moved = through_contacts(shape_mask(est.P, explorer.NOISY_LEVEL), counts, g, 0.035, 0.05, far)
         moved = without_unsupported_pieces(moved, g, ex.surface_points, explorer.PIECE_REACH * cfg.svm.sigma)
+        Xs, ys = ex.training_set()
+        reach, clear = explorer.UNVISITED_CLOSING * cfg.svm.sigma, explorer.UNVISITED_CLEARANCE * cfg.svm.sigma
+        moved = closed_where_unvisited(moved, g, cell_counts(g, Xs[ys == 0]), reach, clear)
         seen = cell_counts(g, ex.training_set()[0])
         np.testing.assert_array_equal(est.mask, ex._reported(moved, est.level, seen, g))
         free = (scene.sdf(g.points) > 0).reshape(g.shape)

@@ -136,9 +136,11 @@ def test_the_clipped_distance_on_a_box_equals_the_whole_grids(dim):
 def test_away_from_the_contacts_the_reported_estimate_keeps_the_papers_level():
     """On exact positions the lines are blended with ``{P >= 0.5}`` moved onto the contacts,
     not with the lower level through the contacts: the reported estimate is that composition,
-    and it lies inside the one blended with the contact level wherever no contact is near."""
+    then closed where no free reading came, and it lies inside the one blended with the
+    contact level wherever no contact is near."""
     from ergoprobe.estimate.base import shape_mask, through_contacts
-    from ergoprobe.explorer import TANGENT_LEVEL, TANGENT_PRIOR, cell_counts
+    from ergoprobe.estimate.pieces import closed_where_unvisited
+    from ergoprobe.explorer import TANGENT_LEVEL, TANGENT_PRIOR, UNVISITED_CLEARANCE, UNVISITED_CLOSING, cell_counts
     from ergoprobe.sim import eval_grid_for, simulate_full
 
     scene = ep.load_scene("triangle")
@@ -151,9 +153,14 @@ def test_away_from_the_contacts_the_reported_estimate_keeps_the_papers_level():
     X, N = ex.surface_points, ex._surface_n.view()
     known = np.isfinite(N).all(axis=1)
 
+    Xs, ys = ex.training_set()
+    free = cell_counts(g, Xs[ys == 0])
+    sigma = ex.config.svm.sigma_for(2)
+
     def reported(level: float) -> np.ndarray:
         moved = through_contacts(shape_mask(est.P, level), counts, g, width, 0.05)
-        return through_tangents(moved, g, X[known], N[known], ex.config.tangent_width, TANGENT_PRIOR)
+        lined = through_tangents(moved, g, X[known], N[known], ex.config.tangent_width, TANGENT_PRIOR)
+        return closed_where_unvisited(lined, g, free, UNVISITED_CLOSING * sigma, UNVISITED_CLEARANCE * sigma)
 
     np.testing.assert_array_equal(est.mask, reported(TANGENT_LEVEL))
     low = reported(est.level)

@@ -38,7 +38,7 @@ from ergoprobe.estimate.base import (
     through_tangents,
     within_reach,
 )
-from ergoprobe.estimate.pieces import without_unsupported_pieces
+from ergoprobe.estimate.pieces import closed_where_unvisited, without_unsupported_pieces
 from ergoprobe.estimate.target import ContactDensity, posterior_target
 from ergoprobe.grid import Grid, as_bounds
 from ergoprobe.registry import CONTROLLERS, ESTIMATORS
@@ -128,6 +128,15 @@ NOISY_BLUR = 0.15
 #: one object's scattered contacts grows blobs into the unexplored pockets beside it; a
 #: second object is touched on its own surface. 0 keeps every piece.
 PIECE_REACH = 1.0
+#: 2D, ``estimate_level = "surface"``: the reported solid is closed by a disk of this many
+#: kernel widths wherever no free reading lies within :data:`UNVISITED_CLEARANCE` kernel
+#: widths (:func:`~ergoprobe.estimate.pieces.closed_where_unvisited`). Nothing is sampled
+#: inside an object, and far from every contact its posterior falls: where a side was never
+#: touched the low interior opens to the outside as a narrow channel into the solid, which no
+#: free reading entered (docs/tuning.md). 0 turns it off.
+UNVISITED_CLOSING = 0.4
+#: See :data:`UNVISITED_CLOSING`: a gap the probe came this near (kernel widths) stays open.
+UNVISITED_CLEARANCE = 0.3
 #: ``contact_level_width_3d > 0``: weight of the global contact level against the posterior at
 #: the surface contacts (:func:`~ergoprobe.estimate.base.through_contact_levels`), in contacts
 #: at zero distance: a tenth, so that within about a width of a contact its own level decides.
@@ -651,18 +660,32 @@ class Explorer:
             return Estimate(g, P, float(level), solid, np.zeros(g.shape, dtype=bool), fitted)
         mask = solid
         if (self.mode if mode is None else mode) == "surface":
-            if self._tangents_apply():
-                mask = self._onto_contacts(level_set_at_least(P, solid, level, TANGENT_LEVEL), counts, g)
-                mask = self._onto_tangents(mask, g)
-            elif self._local_levels_apply():
-                width = self.config.contact_level_width_3d
-                mask = through_contact_levels(P, g, self.surface_points, width, level, LOCAL_PRIOR)
-            else:
-                mask = self._onto_noisy_contacts(P, solid, level, counts, g)
+            mask = self._surface_mask(P, solid, level, counts, g)
         mask = self._reported(mask, level, seen, g)
         if self.probe_radius > 0:
             mask = erode(mask, g, self.probe_radius)
         return Estimate(g, P, float(level), solid, mask, fitted)
+
+    def _surface_mask(
+        self, proba: GridValues, solid: np.ndarray, level: float, counts: Array, grid: Grid
+    ) -> np.ndarray:
+        """``estimate_level = "surface"``: the solid moved onto the surface contacts (by the
+        tangent-line step, the local contact levels or the noisy rule, whichever applies),
+        then in 2D closed where no free reading came (:data:`UNVISITED_CLOSING`)."""
+        if self._tangents_apply():
+            mask = self._onto_contacts(level_set_at_least(proba, solid, level, TANGENT_LEVEL), counts, grid)
+            mask = self._onto_tangents(mask, grid)
+        elif self._local_levels_apply():
+            width = self.config.contact_level_width_3d
+            return through_contact_levels(proba, grid, self.surface_points, width, level, LOCAL_PRIOR)
+        else:
+            mask = self._onto_noisy_contacts(proba, solid, level, counts, grid)
+        if self.dim != 2 or UNVISITED_CLOSING <= 0.0:
+            return mask
+        X, y = self.training_set()
+        sigma = self.config.svm.sigma_for(self.dim)
+        free = cell_counts(grid, X[y == 0])
+        return closed_where_unvisited(mask, grid, free, UNVISITED_CLOSING * sigma, UNVISITED_CLEARANCE * sigma)
 
     def _reported(self, solid: np.ndarray, level: float, seen: Array, grid: Grid) -> np.ndarray:
         """The reported solid: kept within the estimator's reach of the samples when its

@@ -1,4 +1,4 @@
-"""Detached pieces of an estimated solid that no surface contact of their own supports.
+"""What the reported estimate keeps and fills where the readings say nothing.
 
 A kernel estimator trained on noisy readings puts positive mass about a kernel width
 around each contact. Where the probe has not been (a pocket between an object and the
@@ -6,16 +6,22 @@ path's next loop) nothing free cancels it, and the posterior's level set grows a
 blob beside the object, holding a few of that object's own contacts, scattered outward by
 the position error. A real second object is touched on its own surface, farther than the
 kernel's reach from any other piece. :func:`without_unsupported_pieces` keeps the pieces
-that hold such a contact. Depends on numpy, scipy and :mod:`ergoprobe.grid`.
+that hold such a contact.
+
+Inside an object nothing is ever sampled: far from every contact the posterior falls, and
+where a side was never touched the low interior can open to the outside as a narrow
+channel into the solid. :func:`closed_where_unvisited` fills the channels and notches
+narrower than a disk that no free reading came near. Depends on numpy, scipy and
+:mod:`ergoprobe.grid`.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import label
+from scipy.ndimage import binary_closing, distance_transform_edt, label
 from scipy.spatial import cKDTree
 
-from ergoprobe._types import Points
+from ergoprobe._types import Array, Points
 from ergoprobe.grid import Grid
 
 
@@ -68,3 +74,45 @@ def _piece_distances(cells: Points, owner: np.ndarray, count: int, X: Points) ->
     for j in range(count):
         out[j] = cKDTree(cells[owner == j + 1]).query(X)[0] if len(X) else 0.0
     return out
+
+
+def closed_where_unvisited(
+    mask: np.ndarray, grid: Grid, free_counts: Array, radius: float, clearance: float
+) -> np.ndarray:
+    """``mask`` closed by a disk (ball) of ``radius`` wherever no free reading lies within
+    ``clearance``.
+
+    The closing fills the channels and notches of the estimated free space narrower than
+    ``2 radius``; a cell the probe came near (a free reading within ``clearance``) keeps its
+    label, so a gap the probe did enter stays open.
+
+    Parameters
+    ----------
+    mask
+        ``grid.shape`` bool estimated solid.
+    grid
+        Its grid (equal spacing along the axes).
+    free_counts
+        ``(grid.size,)`` or ``grid.shape`` free readings per cell.
+    radius
+        Of the closing's disk, workspace units.
+    clearance
+        Workspace units: a cell within this distance of a cell holding a free reading is
+        never filled.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``grid.shape`` bool: ``mask`` with cells added, never one removed.
+    """
+    h = float(grid.spacing.min())
+    k = int(np.ceil(radius / h))
+    offsets = np.indices((2 * k + 1,) * grid.n).reshape(grid.n, -1).T - k
+    disk = (np.sum((offsets * h) ** 2, axis=1) <= radius**2 + 1e-12).reshape((2 * k + 1,) * grid.n)
+    pad = 2 * k + 1  # the closing treats the grid's outside as free
+    closed = binary_closing(np.pad(mask, pad), disk)[(slice(pad, -pad),) * grid.n]
+    free = np.asarray(free_counts).reshape(grid.shape) > 0
+    if not free.any():
+        return closed | mask
+    far = distance_transform_edt(~free, sampling=grid.spacing) > clearance
+    return mask | (closed & far)

@@ -27,17 +27,18 @@ WHY = {
     "noisy": (
         "loop differs: under independent flips and position noise, free readings a hair outside a surface are "
         "scattered into it; smoothing the positions along the path leaves a third of the noise on free readings and "
-        "0.6 of it at contacts, and single starts range from under 1 % to over 40 % "
-        "(bulges, missed parts, a false blob), so the median of 10 starts moves by several percent with any change "
-        "of the loop (docs/tuning.md); the triangle's corners, touched at a graze, are where it misses most, and "
-        "the circle's boundary ends about one evaluation cell inside the surface (docs/estimation.md). The "
-        "paper's numbers are one run each on the real robot"
+        "0.6 of it at contacts. Where only free readings delimit a surface the innermost of the many passes beside "
+        "it lies inside it, and the boundary follows it there; the far move of one smoothed error and the detached "
+        "pieces dropped correct most of that, not all (docs/tuning.md). Single starts differ by several percent, so "
+        "the median of 10 chaotic starts moves with any change of the loop; the paper's numbers are one run each "
+        "on the real robot"
     ),
     "robot": (
         "loop differs: under --sensing robot the error is mostly the slow drift, shared by free readings and contacts "
-        "close in time, which moves a whole stretch of the boundary at once: single starts range from about 1 % to "
-        "15 %, misses and bulges both (docs/estimation.md); the arm itself meets the paper (claims of baxter). The "
-        "paper's numbers are one run each on the real robot"
+        "close in time, which moves a whole stretch of the boundary at once (a bulge where it moved contacts out, "
+        "a bite where it moved free readings in), and single starts differ by several percent either way "
+        "(docs/estimation.md); the arm itself meets the paper (claims of baxter). The paper's numbers are one run "
+        "each on the real robot"
     ),
 }
 
