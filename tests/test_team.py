@@ -197,6 +197,21 @@ def test_bad_team_settings_name_their_key(table, key):
     assert err.value.key == key
 
 
+@pytest.mark.parametrize("table", [{"probes": {"count": 3}}, {"array": {"offsets": "line5"}}])
+def test_a_team_table_without_the_team_world_is_an_error_not_one_probe(table, tmp_path, capsys):
+    """A ``probes`` or ``array`` table read by no chosen component would run one point probe
+    without a word: it names the table and the world that reads it."""
+    with pytest.raises(ConfigError) as err:
+        config_from_dict(table)
+    assert err.value.key == next(iter(table)) and "'team'" in err.value.message and "'point'" in err.value.message
+    for world in ("team", "array"):
+        assert config_from_dict({"world": world, **table}).world == world
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({"duration": 1, **table}))
+    assert main(["run", "square", "--config", str(path), "--out", str(tmp_path / "r")]) == 2
+    assert f"'{next(iter(table))}'" in capsys.readouterr().err
+
+
 def test_cli_probes_and_array(tmp_path, capsys):
     out = tmp_path / "r"
     assert (

@@ -372,8 +372,33 @@ _DEFAULT = RunConfig()
 
 
 def config_from_dict(data: Mapping[str, Any], source: str = "config") -> RunConfig:
-    """A :class:`RunConfig` from a mapping; unknown keys are an error naming the key."""
-    return _build(RunConfig, data, source)
+    """A :class:`RunConfig` from a mapping; unknown keys are an error naming the key, and so
+    is a component's table (``probes``) set away from its defaults when another component is
+    chosen (``world``)."""
+    cfg = _build(RunConfig, data, source)
+    tables = _tables()
+    for key in data:
+        if isinstance(key, str) and key in cfg.extra and cfg.extra[key] != tables[key]():
+            _check_table_used(cfg, key, source)
+    return cfg
+
+
+def _check_table_used(cfg: RunConfig, table: str, source: str) -> None:
+    """Raise :class:`ConfigError` if no chosen component reads the registered sub-table
+    ``table``, whose values differ from its defaults: they would be ignored without a word (a
+    ``probes`` table on the point world). A table of defaults (``ergoprobe config defaults``
+    writes every one) changes nothing and passes."""
+    chosen = ((CONTROLLERS, cfg.controller), (ESTIMATORS, cfg.estimator), (WORLDS, cfg.world))
+    for reg, name in chosen:
+        owners = reg.owners(table)
+        if owners and name not in owners:
+            allowed = " or ".join(repr(o) for o in owners)
+            raise ConfigError(
+                f"the settings of {reg.kind} {allowed}, but this configuration's {reg.kind} is {name!r}: "
+                f"set {reg.kind} = {owners[0]!r}, or drop the table",
+                source=source,
+                key=table,
+            )
 
 
 def load_config(path: str | Path) -> RunConfig:

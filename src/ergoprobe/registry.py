@@ -33,12 +33,16 @@ class Entry:
     key
         The run-configuration sub-table that holds ``settings`` (several components may
         share one, as the baselines share ``baselines``).
+    reads
+        Other components' sub-tables this one reads as its own (the team world reads the
+        ``array`` table, the array world the ``probes`` table).
     """
 
     name: str
     factory: Callable[..., Any]
     settings: type | None
     key: str | None
+    reads: tuple[str, ...] = ()
 
 
 class Registry:
@@ -60,7 +64,9 @@ class Registry:
         self.doc = doc
         self._entries: dict[str, Entry] = {}
 
-    def register(self, name: str, settings: type | None = None, key: str | None = None) -> Callable[[F], F]:
+    def register(
+        self, name: str, settings: type | None = None, key: str | None = None, reads: tuple[str, ...] = ()
+    ) -> Callable[[F], F]:
         """Decorator registering ``factory`` under ``name``.
 
         Parameters
@@ -72,6 +78,8 @@ class Registry:
             configuration holds an instance of it as the sub-table ``key``.
         key
             Name of that sub-table; defaults to ``name``.
+        reads
+            Other components' sub-tables the component reads as its own settings.
         """
         if settings is not None and not is_dataclass(settings):
             raise TypeError(f"settings of {self.kind} {name!r} must be a dataclass, got {settings!r}")
@@ -81,7 +89,7 @@ class Registry:
             old = self._entries.get(name)
             if old is not None and old.factory is not factory:
                 raise ValueError(f"{self.kind} {name!r} is already registered")
-            self._entries[name] = Entry(name, factory, settings, table)
+            self._entries[name] = Entry(name, factory, settings, table, tuple(reads))
             return factory
 
         return deco
@@ -101,6 +109,12 @@ class Registry:
         if name not in self._entries:
             raise ConfigError(f"unknown {self.kind} {name!r}; allowed: {', '.join(self._entries)}", key=self.kind)
         return self._entries[name]
+
+    def owners(self, table: str) -> tuple[str, ...]:
+        """The names of the components whose settings the sub-table ``table`` holds (its own
+        ``key`` or one it ``reads``), in registration order."""
+        self._load()
+        return tuple(e.name for e in self._entries.values() if table == e.key or table in e.reads)
 
     def tables(self) -> dict[str, type]:
         """Sub-table name -> settings dataclass of every registered component that has one."""

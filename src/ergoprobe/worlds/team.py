@@ -468,13 +468,13 @@ class TeamWorld:
         }
 
 
-@register_world("team", settings=TeamConfig, key="probes")
+@register_world("team", settings=TeamConfig, key="probes", reads=("array",))
 def make_team(scene: Scene, config: RunConfig) -> TeamWorld:
     """``probes.count`` bodies, each with the ``array`` taxels, in ``scene``."""
     return TeamWorld(scene, config)
 
 
-@register_world("array", settings=ArrayConfig)
+@register_world("array", settings=ArrayConfig, reads=("probes",))
 def make_array(scene: Scene, config: RunConfig) -> TeamWorld:
     """A tactile array (the same world: a team of ``probes.count`` bodies, one by default)."""
     return TeamWorld(scene, config)
