@@ -563,12 +563,12 @@ class Explorer:
             return FAR_SHIFT * cfg.smoothed_sd
         return SMOOTHED_FAR_SHIFT * cfg.smoothed_sd if self._noisy_level_applies() else 0.0
 
-    def _onto_noisy_contacts(
+    def _onto_contacts_at_floor(
         self, proba: GridValues, solid: np.ndarray, level: float, counts: Array, grid: Grid
     ) -> np.ndarray:
-        """The surface rule on positions with an error: the solid (at :data:`NOISY_LEVEL` where
-        that applies) moved onto the contacts, without the pieces none of them supports there
-        (:data:`PIECE_REACH`)."""
+        """The surface rule without the tangent-line step: the solid moved onto the contacts;
+        where :data:`NOISY_LEVEL` applies the solid at that level where the run's is lower,
+        and without the pieces none of the contacts supports (:data:`PIECE_REACH`)."""
         if not self._noisy_level_applies():
             return self._onto_contacts(solid, counts, grid)
         mask = self._onto_contacts(level_set_at_least(proba, solid, level, NOISY_LEVEL), counts, grid)
@@ -679,7 +679,7 @@ class Explorer:
             width = self.config.contact_level_width_3d
             return through_contact_levels(proba, grid, self.surface_points, width, level, LOCAL_PRIOR)
         else:
-            mask = self._onto_noisy_contacts(proba, solid, level, counts, grid)
+            mask = self._onto_contacts_at_floor(proba, solid, level, counts, grid)
         if self.dim != 2 or UNVISITED_CLOSING <= 0.0:
             return mask
         X, y = self.training_set()
