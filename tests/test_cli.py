@@ -97,3 +97,17 @@ def test_run_with_the_robot_sensing_preset(tmp_path):
     assert main(["run", "circle", "--duration", "2", "--out", str(out), "--quiet", "--sensing", "robot"]) == 0
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["run"]["sensing"]["preset"] == "robot" and cfg["run"]["sensing"]["latency"] == 3
+
+
+def test_a_closed_output_pipe_ends_the_command_without_a_traceback(tmp_path):
+    """``ergoprobe run ... | head -1``: the reader leaves before the summary lines are
+    printed; the run's files are written and the command ends with 141, no traceback."""
+    out = tmp_path / "r"
+    cmd = [sys.executable, "-m", "ergoprobe", "run", "square", "--duration", "1", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()  # nobody reads: the first line printed meets a closed pipe
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141, err
+    assert "Traceback" not in err
+    assert (out / "metrics.json").exists()

@@ -629,6 +629,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("ergoprobe: interrupted", file=sys.stderr)
         _exit_now_if_busy(130)
         return 130
+    except BrokenPipeError:
+        # the reader of the output left (``ergoprobe run ... | head -2``): what the command
+        # writes to files is written already; no traceback, and none at exit either
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as the shell reports a command killed by it
     return 0  # pragma: no cover
 
 
