@@ -80,6 +80,12 @@ class EstimatorConfig:
     sigma_3d, cell_3d
         The same in 3D scenes (``None``: as in 2D). 3D gets fewer samples per unit of
         surface in the same time, so a wider kernel spreads each contact further along it.
+    weight_3d
+        ``weight`` in 3D scenes (``None``: as in 2D). A 3D training cell (``cell_3d``) is
+        larger and gathers many free readings for each contact beside a surface, the more so
+        with a tactile array, whose other taxels sweep the surface's neighbourhood while one
+        touches; weighing a cell by the square root of its counts keeps them from outvoting
+        the contacts there (docs/3d.md).
     operator
         Where the fast estimator's Newton iteration evaluates the feature map: ``auto``
         (on the sampled cells while they are few, see :data:`SAMPLED_SHARE` and
@@ -110,6 +116,7 @@ class EstimatorConfig:
     weight: str = "count"
     sigma_3d: float | None = field(default=0.12, metadata=rule(ge=1e-6))
     cell_3d: float | None = field(default=0.02, metadata=rule(gt=0))
+    weight_3d: str | None = None
     operator: str = "auto"
     cg_steps_3d: int | None = field(default=None, metadata=rule(ge=1, le=10_000))
     rank_tol_3d: float | None = field(default=1e-6, metadata=rule(gt=0, lt=1))
@@ -119,6 +126,9 @@ class EstimatorConfig:
         check_instance(self, "svm.")  # types and the ranges declared on the fields
         if self.weight not in WEIGHTS:
             raise ConfigError(f"must be one of {', '.join(WEIGHTS)}, got {self.weight!r}", key="svm.weight")
+        if self.weight_3d is not None and self.weight_3d not in WEIGHTS:
+            got = self.weight_3d
+            raise ConfigError(f"must be one of {', '.join(WEIGHTS)} or null, got {got!r}", key="svm.weight_3d")
         if self.operator not in OPERATORS:
             raise ConfigError(f"must be one of {', '.join(OPERATORS)}, got {self.operator!r}", key="svm.operator")
         if self.precision_3d not in PRECISIONS:
@@ -132,6 +142,10 @@ class EstimatorConfig:
     def sigma_for(self, dim: int) -> float:
         """Kernel width in a ``dim``-dimensional scene."""
         return self.sigma_3d if dim == 3 and self.sigma_3d is not None else self.sigma
+
+    def weight_for(self, dim: int) -> str:
+        """How a training cell's samples weigh in a ``dim``-dimensional scene."""
+        return self.weight_3d if dim == 3 and self.weight_3d is not None else self.weight
 
     def cell_for(self, dim: int) -> float:
         """Deduplication cell side in a ``dim``-dimensional scene."""
@@ -882,7 +896,7 @@ def make_fast_svm(bounds: Array, config: RunConfig) -> FastSVM:
         sigma=s.sigma_for(dim),
         C=s.C,
         cell=s.cell_for(dim),
-        weight=s.weight,
+        weight=s.weight_for(dim),
         bounds=bounds,
         cg_steps=s.cg_steps_for(dim),
         operator=s.operator,
