@@ -80,6 +80,12 @@ class EstimatorConfig:
     sigma_3d, cell_3d
         The same in 3D scenes (``None``: as in 2D). 3D gets fewer samples per unit of
         surface in the same time, so a wider kernel spreads each contact further along it.
+    C_3d
+        ``C`` in 3D scenes (``None``: as in 2D). A 3D training cell is coarser and gathers
+        more readings than a 2D one (a team or a tactile array more still), and their loss
+        outweighed the kernel's smoothness: on the torus at 40 s any value from 3 to 7 lifts
+        the median volume IoU over 6 starts by about 0.02 over 10, and 5 is the middle of that
+        range (docs/3d.md).
     weight_3d
         ``weight`` in 3D scenes (``None``: as in 2D). A 3D training cell (``cell_3d``) is
         larger and gathers many free readings for each contact beside a surface, the more so
@@ -116,6 +122,7 @@ class EstimatorConfig:
     weight: str = "count"
     sigma_3d: float | None = field(default=0.12, metadata=rule(ge=1e-6))
     cell_3d: float | None = field(default=0.02, metadata=rule(gt=0))
+    C_3d: float | None = field(default=5.0, metadata=rule(gt=0, le=1e6))
     weight_3d: str | None = None
     operator: str = "auto"
     cg_steps_3d: int | None = field(default=None, metadata=rule(ge=1, le=10_000))
@@ -142,6 +149,10 @@ class EstimatorConfig:
     def sigma_for(self, dim: int) -> float:
         """Kernel width in a ``dim``-dimensional scene."""
         return self.sigma_3d if dim == 3 and self.sigma_3d is not None else self.sigma
+
+    def C_for(self, dim: int) -> float:
+        """Box constraint in a ``dim``-dimensional scene."""
+        return self.C_3d if dim == 3 and self.C_3d is not None else self.C
 
     def weight_for(self, dim: int) -> str:
         """How a training cell's samples weigh in a ``dim``-dimensional scene."""
@@ -894,7 +905,7 @@ def make_fast_svm(bounds: Array, config: RunConfig) -> FastSVM:
     s, dim = config.settings("svm"), bounds.shape[0]
     return FastSVM(
         sigma=s.sigma_for(dim),
-        C=s.C,
+        C=s.C_for(dim),
         cell=s.cell_for(dim),
         weight=s.weight_for(dim),
         bounds=bounds,
