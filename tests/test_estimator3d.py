@@ -284,3 +284,17 @@ def test_grid_proba_equals_platt_of_the_grid_decision(torus_samples, dim):
     g = Grid(BOX[:dim], (13,) * dim)
     ref = platt_proba(est.grid_decision(g), est.A_, est.B_)
     np.testing.assert_array_equal(est.grid_proba(g), ref)
+
+
+def test_the_3d_settings_reach_the_3d_estimator_only():
+    """``svm.C_3d`` and ``svm.weight_3d`` set the fitted estimator's ``C`` and ``weight`` in 3D
+    scenes; 2D scenes keep ``svm.C`` and ``svm.weight``; ``null`` follows 2D."""
+    from ergoprobe.config import config_from_dict
+    from ergoprobe.estimate.svm import make_fast_svm
+
+    b2, b3 = np.array([[0.0, 1.0]] * 2), np.array([[0.0, 1.0]] * 3)
+    cfg = config_from_dict({"svm": {"C": 8.0, "C_3d": 2.5, "weight": "count", "weight_3d": "sqrt"}})
+    e2, e3 = make_fast_svm(b2, cfg), make_fast_svm(b3, cfg)
+    assert (e2.C, e2.weight, e3.C, e3.weight) == (8.0, "count", 2.5, "sqrt")
+    same = config_from_dict({"svm": {"C": 8.0, "C_3d": None, "weight_3d": None}})
+    assert (make_fast_svm(b3, same).C, make_fast_svm(b3, same).weight) == (8.0, "count")

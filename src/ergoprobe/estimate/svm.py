@@ -87,11 +87,9 @@ class EstimatorConfig:
         the median volume IoU over 6 starts by about 0.02 over 10, and 5 is the middle of that
         range (docs/3d.md).
     weight_3d
-        ``weight`` in 3D scenes (``None``: as in 2D). A 3D training cell (``cell_3d``) is
-        larger and gathers many free readings for each contact beside a surface, the more so
-        with a tactile array, whose other taxels sweep the surface's neighbourhood while one
-        touches; weighing a cell by the square root of its counts keeps them from outvoting
-        the contacts there (docs/3d.md).
+        ``weight`` in 3D scenes (``None``: as in 2D). ``"sqrt"`` keeps the many free readings
+        of a 3D cell beside a surface from outvoting its contacts as a lower ``C_3d`` does;
+        it did less well on the torus and the held-out solids (docs/3d.md).
     operator
         Where the fast estimator's Newton iteration evaluates the feature map: ``auto``
         (on the sampled cells while they are few, see :data:`SAMPLED_SHARE` and
