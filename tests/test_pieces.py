@@ -162,3 +162,30 @@ def test_a_notch_wider_than_the_disk_stays_and_nothing_is_removed():
     # a square is its own closing: the corners of a convex solid are not rounded off
     sq = (np.abs(XY - 0.5) <= 0.15).all(axis=-1)
     np.testing.assert_array_equal(closed_where_unvisited(sq, G, np.zeros(G.size), 0.03, 0.02), sq)
+
+
+def _closed_on_the_whole_grid(mask: np.ndarray, free: np.ndarray, radius: float, clearance: float) -> np.ndarray:
+    """The closing written out on the whole grid: no box."""
+    from scipy.ndimage import binary_closing, distance_transform_edt
+
+    h = float(G.spacing[0])
+    k = int(np.ceil(radius / h))
+    a = np.arange(-k, k + 1) * h
+    disk = a[:, None] ** 2 + a[None, :] ** 2 <= radius**2 + 1e-12
+    pad = 2 * k + 1
+    closed = binary_closing(np.pad(mask, pad), disk)[pad:-pad, pad:-pad]
+    far = distance_transform_edt(~free, sampling=G.spacing) > clearance if free.any() else True
+    return mask | (closed & far)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_closing_on_the_solids_box_is_the_closing_on_the_whole_grid(seed):
+    rng = np.random.default_rng(seed)
+    mask = np.zeros(G.shape, dtype=bool)
+    for _ in range(rng.integers(1, 5)):  # discs with notches, some near the workspace's edge
+        c, r = tuple(rng.uniform(0.05, 0.95, 2)), rng.uniform(0.05, 0.15)
+        mask |= _disc(c, r) & ~((np.abs(XY[..., 1] - c[1]) < rng.uniform(0.005, 0.03)) & (XY[..., 0] > c[0]))
+    free_pts = rng.uniform(0.0, 1.0, (rng.integers(0, 300), 2))
+    free = _free_counts(free_pts).reshape(G.shape) > 0
+    out = closed_where_unvisited(mask, G, free.reshape(-1).astype(float), 0.028, 0.021)
+    np.testing.assert_array_equal(out, _closed_on_the_whole_grid(mask, free, 0.028, 0.021))

@@ -11,8 +11,8 @@ that hold such a contact.
 Inside an object nothing is ever sampled: far from every contact the posterior falls, and
 where a side was never touched the low interior can open to the outside as a narrow
 channel into the solid. :func:`closed_where_unvisited` fills the channels and notches
-narrower than a disk that no free reading came near. Depends on numpy, scipy and
-:mod:`ergoprobe.grid`.
+narrower than a disk that no free reading came near. Depends on numpy, scipy,
+:mod:`ergoprobe.grid` and :mod:`ergoprobe.estimate.base`.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from scipy.ndimage import binary_closing, distance_transform_edt, label
 from scipy.spatial import cKDTree
 
 from ergoprobe._types import Array, Points
+from ergoprobe.estimate.base import bounding_box
 from ergoprobe.grid import Grid
 
 
@@ -107,12 +108,17 @@ def closed_where_unvisited(
     """
     h = float(grid.spacing.min())
     k = int(np.ceil(radius / h))
+    # the closing changes cells within k of the solid only, and a free reading within the
+    # clearance of those lies within k + clearance: work on the solid's box grown by that
+    box = bounding_box(mask, k + int(np.ceil(clearance / h)) + 1)
+    if box is None:
+        return mask
     offsets = np.indices((2 * k + 1,) * grid.n).reshape(grid.n, -1).T - k
     disk = (np.sum((offsets * h) ** 2, axis=1) <= radius**2 + 1e-12).reshape((2 * k + 1,) * grid.n)
     pad = 2 * k + 1  # the closing treats the grid's outside as free
-    closed = binary_closing(np.pad(mask, pad), disk)[(slice(pad, -pad),) * grid.n]
-    free = np.asarray(free_counts).reshape(grid.shape) > 0
-    if not free.any():
-        return closed | mask
-    far = distance_transform_edt(~free, sampling=grid.spacing) > clearance
-    return mask | (closed & far)
+    closed = binary_closing(np.pad(mask[box], pad), disk)[(slice(pad, -pad),) * grid.n]
+    free = (np.asarray(free_counts).reshape(grid.shape) > 0)[box]
+    far = distance_transform_edt(~free, sampling=grid.spacing) > clearance if free.any() else True
+    out = mask.copy()
+    out[box] |= closed & far
+    return out
