@@ -116,9 +116,11 @@ def closed_where_unvisited(
     offsets = np.indices((2 * k + 1,) * grid.n).reshape(grid.n, -1).T - k
     disk = (np.sum((offsets * h) ** 2, axis=1) <= radius**2 + 1e-12).reshape((2 * k + 1,) * grid.n)
     pad = 2 * k + 1  # the closing treats the grid's outside as free
-    closed = binary_closing(np.pad(mask[box], pad), disk)[(slice(pad, -pad),) * grid.n]
+    added = binary_closing(np.pad(mask[box], pad), disk)[(slice(pad, -pad),) * grid.n] & ~mask[box]
+    if not added.any():  # most estimates: no channel, no notch, nothing to ask the readings
+        return mask
     free = (np.asarray(free_counts).reshape(grid.shape) > 0)[box]
     far = distance_transform_edt(~free, sampling=grid.spacing) > clearance if free.any() else True
     out = mask.copy()
-    out[box] |= closed & far
+    out[box] |= added & far
     return out
