@@ -376,10 +376,12 @@ def config_from_dict(data: Mapping[str, Any], source: str = "config") -> RunConf
     is a component's table (``probes``) set away from its defaults when another component is
     chosen (``world``)."""
     cfg = _build(RunConfig, data, source)
-    tables = _tables()
-    for key in data:
-        if isinstance(key, str) and key in cfg.extra and cfg.extra[key] != tables[key]():
-            _check_table_used(cfg, key, source)
+    given = [k for k in data if isinstance(k, str) and k in cfg.extra]
+    if given:
+        tables = _tables()
+        for key in given:
+            if cfg.extra[key] != tables[key]():
+                _check_table_used(cfg, key, source)
     return cfg
 
 

@@ -54,8 +54,8 @@ def without_unsupported_pieces(mask: np.ndarray, grid: Grid, points: Points, rea
     parts, count = label(mask)
     if count <= 1:
         return mask
-    cells = grid.points[parts.reshape(-1) > 0]
-    owner_of_cell = parts.reshape(-1)[parts.reshape(-1) > 0]
+    flat = parts.reshape(-1)
+    cells, owner_of_cell = grid.points[flat > 0], flat[flat > 0]
     X = np.asarray(points, dtype=float).reshape(-1, grid.n)
     dist = _piece_distances(cells, owner_of_cell, count, X)  # (count, m)
     owner = np.argmin(dist, axis=0) if len(X) else np.zeros(0, dtype=int)
